@@ -1,0 +1,135 @@
+// epithelium.hpp: header-only C++17 wrapper over the C ABI of include/epithelium.h.
+//
+// epi::Tissue owns an epi_tissue handle (RAII, move-only); every failed call throws epi::Error carrying
+// the status code and the library's message; queries return std::vector.
+//
+//   epi::Tissue t = epi::Tissue::lattice(8, 10, 2, 1);
+//   std::vector<double> xyz = t.positions();   // 3 * t.size() doubles, node-major
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "epithelium.h"
+
+namespace epi {
+
+/// A failed call: the status code and the message of epi_last_error().
+class Error : public std::runtime_error {
+ public:
+  Error(epi_status status, const std::string& message) : std::runtime_error(message), status_(status) {}
+  epi_status status() const noexcept { return status_; }
+
+ private:
+  epi_status status_;
+};
+
+/// Throws epi::Error for any status other than EPI_OK.
+inline void check(epi_status s) {
+  if (s != EPI_OK) throw Error(s, std::string(epi_status_name(s)) + ": " + epi_last_error());
+}
+
+/// Model parameters, initialised to the paper's values.
+class Params {
+ public:
+  Params() { epi_params_default(&p_); }
+  Params& set(const std::string& name, double value) {
+    check(epi_params_set(&p_, name.c_str(), value));
+    return *this;
+  }
+  double get(const std::string& name) const {
+    double v = 0.0;
+    check(epi_params_get(&p_, name.c_str(), &v));
+    return v;
+  }
+  /// Every parameter name.
+  static std::vector<std::string> names() {
+    std::vector<std::string> out;
+    for (size_t i = 0; i < epi_params_count(); ++i) out.emplace_back(epi_params_name(i));
+    return out;
+  }
+  const epi_params* raw() const noexcept { return &p_; }
+  epi_params* raw() noexcept { return &p_; }
+
+ private:
+  epi_params p_;
+};
+
+/// A tissue owning its handle.
+class Tissue {
+ public:
+  /// The [nx, ny, nz, ng] lattice, perturbed by U(-a, a) per axis.
+  static Tissue lattice(uint32_t nx, uint32_t ny, uint32_t nz, uint32_t ng,
+                        std::array<double, 3> perturb = {0.0, 0.0, 0.0}, const Params& params = Params(),
+                        uint64_t seed = 1) {
+    epi_tissue* t = nullptr;
+    check(epi_tissue_new_lattice(nx, ny, nz, ng, perturb.data(), params.raw(), seed, &t));
+    return Tissue(t);
+  }
+
+  /// Arbitrary nodes in the periodic box [0, box_x) x [0, box_y).
+  static Tissue from_nodes(const std::vector<double>& xyz, const std::vector<int32_t>& kinds, double box_x,
+                           double box_y, const Params& params = Params(), uint64_t seed = 1) {
+    if (xyz.size() != 3 * kinds.size())
+      throw Error(EPI_ERR_INVALID_ARGUMENT, "epi::Tissue::from_nodes: xyz has " + std::to_string(xyz.size()) +
+                                                " doubles for " + std::to_string(kinds.size()) + " kinds");
+    epi_tissue* t = nullptr;
+    check(epi_tissue_new(kinds.size(), xyz.data(), kinds.data(), box_x, box_y, params.raw(), seed, &t));
+    return Tissue(t);
+  }
+
+  Tissue(const Tissue&) = delete;
+  Tissue& operator=(const Tissue&) = delete;
+  Tissue(Tissue&& o) noexcept : t_(std::exchange(o.t_, nullptr)) {}
+  Tissue& operator=(Tissue&& o) noexcept {
+    if (this != &o) {
+      epi_tissue_free(t_);
+      t_ = std::exchange(o.t_, nullptr);
+    }
+    return *this;
+  }
+  ~Tissue() { epi_tissue_free(t_); }
+
+  /// Number of nodes, ghosts included.
+  size_t size() const noexcept { return epi_tissue_len(t_); }
+  double time() const {
+    double v = 0.0;
+    check(epi_tissue_time(t_, &v));
+    return v;
+  }
+  std::array<double, 2> box() const {
+    std::array<double, 2> b{};
+    check(epi_tissue_box(t_, &b[0], &b[1]));
+    return b;
+  }
+  std::vector<double> positions() const {
+    std::vector<double> v(3 * size());
+    check(epi_tissue_positions(t_, v.data(), v.size()));
+    return v;
+  }
+  std::vector<int32_t> kinds() const {
+    std::vector<int32_t> v(size());
+    check(epi_tissue_kinds(t_, v.data(), v.size()));
+    return v;
+  }
+  std::vector<uint64_t> ids() const {
+    std::vector<uint64_t> v(size());
+    check(epi_tissue_ids(t_, v.data(), v.size()));
+    return v;
+  }
+  /// Moves nodes without wrapping or re-triangulating (exactly 3 * size() doubles).
+  void set_positions(const std::vector<double>& xyz) { check(epi_tissue_set_positions(t_, xyz.data(), xyz.size())); }
+
+  /// The raw handle, still owned by this object.
+  epi_tissue* get() const noexcept { return t_; }
+
+ private:
+  explicit Tissue(epi_tissue* t) : t_(t) {}
+  epi_tissue* t_ = nullptr;
+};
+
+}  // namespace epi

@@ -1,0 +1,3 @@
+//! Output formats. VTK for ParaView; CSV time series and checkpoints arrive with the simulation.
+
+pub mod vtk;

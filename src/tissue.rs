@@ -1,0 +1,240 @@
+//! The tissue: nodes (structure of arrays), the periodic box, the parameters, time and the random stream.
+//!
+//! A `Tissue` owns what a C caller's `epi_tissue` handle holds. Every mutating method validates all of its
+//! input before it changes anything, so a failed call leaves the tissue exactly as it was.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::error::{Error, Result};
+use crate::geometry::{PeriodicBox, Vec3};
+use crate::params::Params;
+
+/// What a node is. The discriminants are the C ABI's `EPI_GHOST`, `EPI_STROMAL`, `EPI_EPITHELIAL`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum Kind {
+    Ghost = 0,
+    Stromal = 1,
+    Epithelial = 2,
+}
+
+impl Kind {
+    /// The kind with C code `code`, or an error naming `arg` and the index.
+    pub fn from_code(code: i32, arg: &str, index: usize) -> Result<Kind> {
+        match code {
+            0 => Ok(Kind::Ghost),
+            1 => Ok(Kind::Stromal),
+            2 => Ok(Kind::Epithelial),
+            _ => Err(Error::invalid(format!(
+                "`{arg}[{index}]` = {code} is not a node kind (0 ghost, 1 stromal, 2 epithelial)"
+            ))),
+        }
+    }
+
+    /// Whether this node is a cell (not a ghost).
+    #[inline]
+    pub fn is_cell(self) -> bool {
+        self != Kind::Ghost
+    }
+}
+
+/// A simulated tissue.
+#[derive(Clone, Debug)]
+pub struct Tissue {
+    params: Params,
+    bbox: PeriodicBox,
+    time: f64,
+    pos: Vec<Vec3>,
+    kind: Vec<Kind>,
+    id: Vec<u64>,
+    next_id: u64,
+    rng: ChaCha8Rng,
+}
+
+/// Checks that every coordinate is finite and that `(x, y)` lies in the box; names `arg`, the node and the value.
+pub(crate) fn check_positions(
+    pos: &[Vec3],
+    bbox: &PeriodicBox,
+    arg: &str,
+    in_box: bool,
+) -> Result<()> {
+    for (i, p) in pos.iter().enumerate() {
+        for (d, &v) in p.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(Error::invalid(format!(
+                    "`{arg}[{}]` (node {i}, {}) = {v} is not finite",
+                    3 * i + d,
+                    ["x", "y", "z"][d]
+                )));
+            }
+        }
+        if in_box && !bbox.contains(*p) {
+            return Err(Error::invalid(format!(
+                "node {i} at ({}, {}, {}) of `{arg}` lies outside the periodic box [0, {}) x [0, {})",
+                p[0], p[1], p[2], bbox.lx, bbox.ly
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Checks a box length: finite and positive.
+pub(crate) fn check_box(lx: f64, ly: f64) -> Result<PeriodicBox> {
+    for (name, v) in [("box_x", lx), ("box_y", ly)] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(Error::invalid(format!(
+                "`{name}` = {v} must be finite and > 0"
+            )));
+        }
+    }
+    Ok(PeriodicBox::new(lx, ly))
+}
+
+impl Tissue {
+    /// A tissue of arbitrary nodes: `pos` inside the box `[0, lx) x [0, ly)` (z free), one kind each.
+    /// Ids are the indices `0..n`. `seed` starts the tissue's random stream (ChaCha8).
+    pub fn new(
+        pos: Vec<Vec3>,
+        kind: Vec<Kind>,
+        bbox: PeriodicBox,
+        params: Params,
+        seed: u64,
+    ) -> Result<Tissue> {
+        params.validate()?;
+        check_box(bbox.lx, bbox.ly)?;
+        if pos.is_empty() {
+            return Err(Error::invalid("`n` = 0: a tissue needs at least one node"));
+        }
+        if pos.len() != kind.len() {
+            return Err(Error::invalid(format!(
+                "{} positions but {} kinds",
+                pos.len(),
+                kind.len()
+            )));
+        }
+        check_positions(&pos, &bbox, "xyz", true)?;
+        let n = pos.len() as u64;
+        Ok(Tissue {
+            params,
+            bbox,
+            time: 0.0,
+            pos,
+            kind,
+            id: (0..n).collect(),
+            next_id: n,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        })
+    }
+
+    /// Number of nodes, ghosts included.
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    /// Whether the tissue has no nodes (never true for a constructed tissue).
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+    pub fn periodic_box(&self) -> PeriodicBox {
+        self.bbox
+    }
+    pub fn positions(&self) -> &[Vec3] {
+        &self.pos
+    }
+    pub fn kinds(&self) -> &[Kind] {
+        &self.kind
+    }
+    /// Stable ids, in the current node order.
+    pub fn ids(&self) -> &[u64] {
+        &self.id
+    }
+    /// The next id a new node will receive.
+    pub fn next_id(&self) -> u64 {
+        self.next_id
+    }
+    /// The tissue's random stream (all randomness of a run draws from it, so a seed fixes the run).
+    pub fn rng_mut(&mut self) -> &mut ChaCha8Rng {
+        &mut self.rng
+    }
+
+    /// Moves the nodes to `pos` as given: no wrapping, no re-triangulation (finite differences need both).
+    /// Every coordinate must be finite; on error nothing changes.
+    pub fn set_positions(&mut self, pos: &[Vec3]) -> Result<()> {
+        if pos.len() != self.pos.len() {
+            return Err(Error::invalid(format!(
+                "`len` = {} but the tissue has {} nodes ({} doubles)",
+                3 * pos.len(),
+                self.pos.len(),
+                3 * self.pos.len()
+            )));
+        }
+        check_positions(pos, &self.bbox, "xyz", false)?;
+        self.pos.copy_from_slice(pos);
+        Ok(())
+    }
+
+    /// Counts of nodes by kind: `[ghost, stromal, epithelial]`.
+    pub fn count_by_kind(&self) -> [usize; 3] {
+        let mut c = [0; 3];
+        for &k in &self.kind {
+            c[k as usize] += 1;
+        }
+        c
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small() -> Tissue {
+        Tissue::new(
+            vec![[0.5, 0.5, 0.0], [1.5, 0.5, 0.0]],
+            vec![Kind::Epithelial, Kind::Stromal],
+            PeriodicBox::new(2.0, 2.0),
+            Params::default(),
+            7,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn new_refuses_bad_input() {
+        let b = PeriodicBox::new(2.0, 2.0);
+        let p = Params::default();
+        let e = Tissue::new(vec![[2.5, 0.0, 0.0]], vec![Kind::Ghost], b, p, 0).unwrap_err();
+        assert!(e.to_string().contains("outside"), "{e}");
+        let e = Tissue::new(vec![[0.5, f64::NAN, 0.0]], vec![Kind::Ghost], b, p, 0).unwrap_err();
+        assert!(e.to_string().contains("xyz[1]"), "{e}");
+        let e = Tissue::new(
+            vec![[0.5, 0.5, 0.0]],
+            vec![Kind::Ghost],
+            PeriodicBox::new(-1.0, 2.0),
+            p,
+            0,
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("box_x"), "{e}");
+    }
+
+    #[test]
+    fn set_positions_is_all_or_nothing() {
+        let mut t = small();
+        let before = t.positions().to_vec();
+        assert!(t
+            .set_positions(&[[0.0, 0.0, 0.0], [f64::INFINITY, 0.0, 0.0]])
+            .is_err());
+        assert_eq!(t.positions(), &before[..]);
+        t.set_positions(&[[-0.1, 0.0, 0.0], [3.0, 0.0, 0.0]])
+            .unwrap();
+        assert_eq!(t.positions()[1], [3.0, 0.0, 0.0]);
+    }
+}
