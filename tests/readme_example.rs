@@ -1,5 +1,6 @@
 //! The README's C example compiles as written (C11, warnings as errors) against the generated header,
-//! runs, and prints what the README says it prints; the README's two commands exist.
+//! runs, and prints what the README says it prints; a C program written from the README and the header
+//! alone (`cpp_tests/c/new_user.c`) passes its checks; the README's two commands exist.
 
 mod common;
 
@@ -36,6 +37,17 @@ fn readme_c_example_compiles_and_runs() {
         stdout.contains("refused: epi_tissue_new_lattice: invalid argument: `ny` = 9"),
         "{stdout}"
     );
+}
+
+#[test]
+fn c_new_user_program_passes() {
+    let dir = scratch("c_new_user");
+    let b = cc_build(false, &dir);
+    let exe = dir.join("new_user");
+    compile_and_link(&b, &[root().join("cpp_tests/c/new_user.c")], &exe, &["-Werror".into()]);
+    let (ok, stdout, stderr) = run(&exe, &[]);
+    assert!(ok, "{stdout}{stderr}");
+    assert!(stdout.contains(" 0 failed"), "{stdout}");
 }
 
 #[test]
