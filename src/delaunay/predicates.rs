@@ -1,0 +1,296 @@
+//! Exact orientation and in-sphere predicates on periodic images, with symbolic perturbation.
+//!
+//! A point of the covering space is `(node, offset)`, meaning `base[node] + offset . (lx, ly, lz)`. The
+//! image coordinates are never rounded: a coordinate difference is
+//! `(p_a - p_e)_k = (a_k - e_k) + (o_a - o_e)_k L_k`, an exact sum of two doubles each split by
+//! `two_diff` / `two_product` into an expansion of at most four doubles. The determinants
+//!
+//! ```text
+//! orient3d(a,b,c,d) = det [a-d; b-d; c-d]                         (robust's convention: > 0 when d is
+//!                                                                   below the counter-clockwise a,b,c)
+//! insphere(a,b,c,d,e) = det [a-e, |a-e|^2; b-e, |b-e|^2; ...]      (> 0: e inside the sphere of a
+//!                                                                   positively oriented a,b,c,d)
+//! ```
+//!
+//! are evaluated in three stages: (1) all offsets equal: `robust::orient3d` / `robust::insphere` on the
+//! raw node coordinates (a common translation changes neither determinant); (2) a floating-point
+//! evaluation carrying a rigorous running absolute error bound (every rounding of every operation is
+//! bounded by `u |result|`, `u = 2^-53`, and propagated); (3) exact expansion arithmetic. The result is
+//! therefore exactly the sign for the exact image points, and translating all points by whole periods
+//! never changes it.
+//!
+//! Symbolic perturbation (Devillers & Teillaud 2011): the lifted coordinate `w_i = |p_i|^2` of point `i`
+//! is raised by `eps_i > 0`, infinitesimal, with `eps_i >> eps_j` whenever key(i) > key(j), the key
+//! being `(node, offset)` ordered lexicographically. Writing insphere as the 5x5 determinant with rows
+//! `(x_i, y_i, z_i, w_i, 1)` (rows a,b,c,d,e in that order), its derivative in `w_i` is the cofactor
+//! `(-1)^row(i) det[x,y,z,1]` of the other four rows, and `det[p,q,r,s rows of (x,y,z,1)] =
+//! orient3d(p,q,r,s)`. So when the exact insphere is 0, its perturbed sign is the sign of the first
+//! non-zero of, in decreasing key order of the point removed:
+//!
+//! ```text
+//! a: -orient3d(b,c,d,e)   b: +orient3d(a,c,d,e)   c: -orient3d(a,b,d,e)
+//! d: +orient3d(a,b,c,e)   e: -orient3d(a,b,c,d)
+//! ```
+//!
+//! (the last one is non-zero for any tetrahedron a,b,c,d of the triangulation, so the perturbed
+//! predicate never returns 0 there). Two distinct nodes compare by node index alone, so a node and all
+//! its images are perturbed the same way relative to every other node: the perturbation is periodic.
+//! Two images of one node compare by offset; lexicographic order of offsets is invariant under a common
+//! translation, so this tie-break is periodic as well. (The build also rejects boxes in which a
+//! triangulation sphere could carry two images of one node, see `DelaunayError::BoxTooSmall`.)
+
+use super::expansion::{self as ex, Expansion};
+use std::cmp::Ordering;
+
+/// A point of the covering space: node index and integer image offset along x, y, z.
+pub type Image = (u32, [i32; 3]);
+
+/// The coordinates the predicates read: base positions (nodes, then any auxiliary vertices) and the
+/// three periods.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    pub base: Vec<[f64; 3]>,
+    pub len: [f64; 3],
+}
+
+const U: f64 = f64::EPSILON * 0.5; // unit roundoff 2^-53
+
+/// A floating-point value with a rigorous bound on its absolute error.
+#[derive(Clone, Copy, Debug)]
+struct Fe {
+    v: f64,
+    e: f64,
+}
+
+impl Fe {
+    #[inline]
+    fn add(self, o: Fe) -> Fe {
+        let v = self.v + o.v;
+        Fe {
+            v,
+            e: self.e + o.e + U * v.abs(),
+        }
+    }
+    #[inline]
+    fn sub(self, o: Fe) -> Fe {
+        let v = self.v - o.v;
+        Fe {
+            v,
+            e: self.e + o.e + U * v.abs(),
+        }
+    }
+    #[inline]
+    fn mul(self, o: Fe) -> Fe {
+        let v = self.v * o.v;
+        Fe {
+            v,
+            e: self.v.abs() * o.e + o.v.abs() * self.e + self.e * o.e + U * v.abs(),
+        }
+    }
+    /// The sign if the error bound certifies it. The bound is itself computed in floating point; the
+    /// relative slack (far above the few ulps its own rounding can cost) and the absolute floor (against
+    /// underflow) make the test conservative.
+    #[inline]
+    fn certain_sign(self) -> Option<i32> {
+        let t = self.e * (1.0 + 1e-10) + 1e-290;
+        if self.v > t {
+            Some(1)
+        } else if self.v < -t {
+            Some(-1)
+        } else {
+            None
+        }
+    }
+}
+
+/// `(a - e) + k L` with its rounding error bound.
+#[inline]
+fn fe_diff(a: f64, e: f64, k: i32, l: f64) -> Fe {
+    let s = a - e;
+    if k == 0 {
+        return Fe {
+            v: s,
+            e: U * s.abs(),
+        };
+    }
+    let t = k as f64 * l;
+    let v = s + t;
+    Fe {
+        v,
+        e: U * (s.abs() + t.abs() + v.abs()),
+    }
+}
+
+/// `(a - e) + k L` exactly.
+#[inline]
+fn ex_diff(a: f64, e: f64, k: i32, l: f64) -> Expansion {
+    let (h1, l1) = ex::two_diff(a, e);
+    if k == 0 {
+        return ex::from_pair(h1, l1);
+    }
+    let (h2, l2) = ex::two_product(k as f64, l);
+    ex::sum(&ex::from_pair(h1, l1), &ex::from_pair(h2, l2))
+}
+
+#[inline]
+fn sgn(x: f64) -> i32 {
+    if x > 0.0 {
+        1
+    } else if x < 0.0 {
+        -1
+    } else {
+        0
+    }
+}
+
+#[inline]
+fn c3(p: [f64; 3]) -> robust::Coord3D<f64> {
+    robust::Coord3D {
+        x: p[0],
+        y: p[1],
+        z: p[2],
+    }
+}
+
+#[inline]
+fn fe_det3(a: &[Fe; 3], b: &[Fe; 3], c: &[Fe; 3]) -> Fe {
+    let m1 = b[1].mul(c[2]).sub(b[2].mul(c[1]));
+    let m2 = b[0].mul(c[2]).sub(b[2].mul(c[0]));
+    let m3 = b[0].mul(c[1]).sub(b[1].mul(c[0]));
+    a[0].mul(m1).sub(a[1].mul(m2)).add(a[2].mul(m3))
+}
+
+fn ex_det3(a: &[Expansion; 3], b: &[Expansion; 3], c: &[Expansion; 3]) -> Expansion {
+    let m1 = ex::diff(&ex::mul(&b[1], &c[2]), &ex::mul(&b[2], &c[1]));
+    let m2 = ex::diff(&ex::mul(&b[0], &c[2]), &ex::mul(&b[2], &c[0]));
+    let m3 = ex::diff(&ex::mul(&b[0], &c[1]), &ex::mul(&b[1], &c[0]));
+    let t = ex::diff(&ex::mul(&a[0], &m1), &ex::mul(&a[1], &m2));
+    ex::sum(&t, &ex::mul(&a[2], &m3))
+}
+
+impl Frame {
+    #[inline]
+    fn fe_rel(&self, p: Image, o: Image) -> [Fe; 3] {
+        let (a, e) = (self.base[p.0 as usize], self.base[o.0 as usize]);
+        [0, 1, 2].map(|k| fe_diff(a[k], e[k], p.1[k] - o.1[k], self.len[k]))
+    }
+    #[inline]
+    pub(crate) fn ex_rel(&self, p: Image, o: Image) -> [Expansion; 3] {
+        let (a, e) = (self.base[p.0 as usize], self.base[o.0 as usize]);
+        [0, 1, 2].map(|k| ex_diff(a[k], e[k], p.1[k] - o.1[k], self.len[k]))
+    }
+
+    /// Floating-point coordinates of an image (rounded; for geometry that needs no exactness).
+    #[inline]
+    pub fn coord(&self, p: Image) -> [f64; 3] {
+        let b = self.base[p.0 as usize];
+        [0, 1, 2].map(|k| b[k] + p.1[k] as f64 * self.len[k])
+    }
+
+    /// Exact sign of `orient3d(a, b, c, d)` on the image points.
+    pub fn orient3d(&self, p: [Image; 4]) -> i32 {
+        let o = p[3].1;
+        if p[0].1 == o && p[1].1 == o && p[2].1 == o {
+            let b = |i: usize| c3(self.base[p[i].0 as usize]);
+            return sgn(robust::orient3d(b(0), b(1), b(2), b(3)));
+        }
+        let (a, b, c) = (
+            self.fe_rel(p[0], p[3]),
+            self.fe_rel(p[1], p[3]),
+            self.fe_rel(p[2], p[3]),
+        );
+        if let Some(s) = fe_det3(&a, &b, &c).certain_sign() {
+            return s;
+        }
+        self.orient3d_exact(p)
+    }
+
+    /// Exact sign of `orient3d` by expansion arithmetic only (no filter, no shortcut).
+    pub fn orient3d_exact(&self, p: [Image; 4]) -> i32 {
+        let (a, b, c) = (
+            self.ex_rel(p[0], p[3]),
+            self.ex_rel(p[1], p[3]),
+            self.ex_rel(p[2], p[3]),
+        );
+        ex::sign(&ex_det3(&a, &b, &c))
+    }
+
+    /// Exact sign of `insphere(a, b, c, d, e)` on the image points (no perturbation).
+    pub fn insphere(&self, p: [Image; 5]) -> i32 {
+        let o = p[4].1;
+        if p[..4].iter().all(|q| q.1 == o) {
+            let b = |i: usize| c3(self.base[p[i].0 as usize]);
+            return sgn(robust::insphere(b(0), b(1), b(2), b(3), b(4)));
+        }
+        let r = [0, 1, 2, 3].map(|i| self.fe_rel(p[i], p[4]));
+        let l = r.map(|d| d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2])));
+        let t = l[3]
+            .mul(fe_det3(&r[0], &r[1], &r[2]))
+            .sub(l[2].mul(fe_det3(&r[0], &r[1], &r[3])))
+            .add(l[1].mul(fe_det3(&r[0], &r[2], &r[3])))
+            .sub(l[0].mul(fe_det3(&r[1], &r[2], &r[3])));
+        if let Some(s) = t.certain_sign() {
+            return s;
+        }
+        self.insphere_exact(p, None)
+    }
+
+    /// Exact sign of `insphere` by expansion arithmetic. `extra_lift`, for tests, adds an explicit
+    /// perturbation `eps_i - eps_e` to the lifted coordinate of rows a..d.
+    pub fn insphere_exact(&self, p: [Image; 5], extra_lift: Option<&[Expansion; 4]>) -> i32 {
+        let r = [0, 1, 2, 3].map(|i| self.ex_rel(p[i], p[4]));
+        let mut l = [0, 1, 2, 3].map(|i| {
+            let d = &r[i];
+            ex::sum(
+                &ex::sum(&ex::mul(&d[0], &d[0]), &ex::mul(&d[1], &d[1])),
+                &ex::mul(&d[2], &d[2]),
+            )
+        });
+        if let Some(x) = extra_lift {
+            for i in 0..4 {
+                l[i] = ex::sum(&l[i], &x[i]);
+            }
+        }
+        let t1 = ex::mul(&l[3], &ex_det3(&r[0], &r[1], &r[2]));
+        let t2 = ex::mul(&l[2], &ex_det3(&r[0], &r[1], &r[3]));
+        let t3 = ex::mul(&l[1], &ex_det3(&r[0], &r[2], &r[3]));
+        let t4 = ex::mul(&l[0], &ex_det3(&r[1], &r[2], &r[3]));
+        ex::sign(&ex::diff(&ex::sum(&ex::diff(&t1, &t2), &t3), &t4))
+    }
+
+    /// Symbolically perturbed insphere (see the module comment): never 0 when `a, b, c, d` are not
+    /// coplanar. `> 0` means `e` is inside the perturbed sphere of the positively oriented `a, b, c, d`.
+    pub fn insphere_sos(&self, p: [Image; 5]) -> i32 {
+        let s = self.insphere(p);
+        if s != 0 {
+            return s;
+        }
+        self.sos_tiebreak(p)
+    }
+
+    /// The perturbation term alone, for an exactly cospherical quintuple.
+    pub fn sos_tiebreak(&self, p: [Image; 5]) -> i32 {
+        let mut order = [0usize, 1, 2, 3, 4];
+        order.sort_by(|&i, &j| key_cmp(p[j], p[i])); // decreasing key: the dominant perturbation first
+        for &i in &order {
+            let (sign, q) = match i {
+                0 => (-1, [p[1], p[2], p[3], p[4]]),
+                1 => (1, [p[0], p[2], p[3], p[4]]),
+                2 => (-1, [p[0], p[1], p[3], p[4]]),
+                3 => (1, [p[0], p[1], p[2], p[4]]),
+                _ => (-1, [p[0], p[1], p[2], p[3]]),
+            };
+            let o = self.orient3d(q);
+            if o != 0 {
+                return sign * o;
+            }
+        }
+        0
+    }
+}
+
+/// The perturbation order of points: node index, then offset, lexicographically.
+#[inline]
+pub fn key_cmp(a: Image, b: Image) -> Ordering {
+    (a.0, a.1).cmp(&(b.0, b.1))
+}
