@@ -85,15 +85,35 @@ TEST(perturbed_lattice_is_seeded_and_bounded) {
 }
 
 TEST(arbitrary_nodes_roundtrip) {
-  std::vector<double> xyz = {0.5, 0.5, 0.0, 1.5, 0.25, 1.0, 0.1, 1.9, -2.0};
-  std::vector<int32_t> kinds = {EPI_EPITHELIAL, EPI_STROMAL, EPI_GHOST};
-  epi::Tissue t = epi::Tissue::from_nodes(xyz, kinds, 2.0, 2.0);
+  // The nodes of a small lattice, given as arrays: the same positions and kinds come back.
+  epi::Tissue lat = epi::Tissue::lattice(4, 4, 2, 1, {0.1, 0.1, 0.1});
+  std::vector<double> xyz = lat.positions();
+  std::vector<int32_t> kinds = lat.kinds();
+  auto b = lat.box();
+  epi::Tissue t = epi::Tissue::from_nodes(xyz, kinds, b[0], b[1]);
   CHECK(t.positions() == xyz);
   CHECK(t.kinds() == kinds);
   // set_positions: no wrapping, exact values back.
-  std::vector<double> moved = {-0.5, 0.5, 0.0, 2.5, 0.25, 1.0, 0.1, 1.9, -2.0};
+  std::vector<double> moved = xyz;
+  moved[0] = -0.5;
+  moved[4] = b[1] + 0.25;
   t.set_positions(moved);
   CHECK(t.positions() == moved);
+}
+
+TEST(too_few_or_coincident_nodes_are_geometry_errors) {
+  epi_tissue* t = nullptr;
+  std::vector<double> xyz = {0.5, 0.5, 0.0, 1.5, 0.25, 1.0, 0.1, 1.9, -2.0};
+  std::vector<int32_t> kinds = {EPI_EPITHELIAL, EPI_STROMAL, EPI_GHOST};
+  CHECK_EQ(epi_tissue_new(3, xyz.data(), kinds.data(), 2.0, 2.0, nullptr, 1, &t), EPI_ERR_GEOMETRY);
+  CHECK_CONTAINS(last(), "at least 4 points");
+  epi::Tissue lat = epi::Tissue::lattice(4, 4, 2, 1);
+  std::vector<double> r = lat.positions();
+  std::vector<int32_t> k = lat.kinds();
+  for (int d = 0; d < 3; ++d) r[3 * 7 + d] = r[3 * 3 + d];  // node 7 onto node 3
+  CHECK_EQ(epi_tissue_new(k.size(), r.data(), k.data(), lat.box()[0], lat.box()[1], nullptr, 1, &t), EPI_ERR_GEOMETRY);
+  CHECK_CONTAINS(last(), "coincide");
+  CHECK(t == nullptr);
 }
 
 TEST(lattice_errors_name_the_argument) {

@@ -14,6 +14,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#define NONE UINT32_MAX
+
 /**
  * Version of this C ABI; raised whenever a published signature or struct layout changes.
  */
@@ -33,6 +35,11 @@
  * Node kind: epithelial cell.
  */
 #define EPI_EPITHELIAL 2
+
+/**
+ * Marks "no sister" in [`Tissue::sisters`].
+ */
+#define NO_SISTER UINT64_MAX
 
 /**
  * Opaque handle to a tissue. Create with `epi_tissue_new_lattice` or `epi_tissue_new`, release with
@@ -137,6 +144,12 @@ typedef struct {
    */
   double reserved[24];
 } epi_params;
+
+/**
+ * Local indices of the face opposite vertex `k`, ordered so that the face normal points at `k`
+ * (an even permutation of the tetrahedron with `k` last).
+ */
+#define FACE { { 1, 3, 2, }, { 0, 2, 3, }, { 0, 3, 1, }, { 0, 1, 2, }, }
 
 /**
  * Success.
@@ -307,6 +320,67 @@ epi_status epi_tissue_ids(const epi_tissue *t, uint64_t *ids, size_t len);
 epi_status epi_tissue_set_positions(epi_tissue *t,
                                     const double *xyz,
                                     size_t len);
+
+/**
+ * Rebuilds the connectivity (the periodic Delaunay triangulation of all nodes, its edges and the
+ * epithelial surface) from the current positions. On failure (`EPI_ERR_GEOMETRY`: coincident nodes, a box
+ * too small) the previous connectivity is kept.
+ */
+epi_status epi_tissue_remesh(epi_tissue *t);
+
+/**
+ * The edges of the connectivity as node-index pairs (`pairs[2e]`, `pairs[2e + 1]`, first < second, or
+ * equal for a node joined to its own periodic image), sorted; edges that cross the triangulation's z gap
+ * are excluded. `len` is in elements (2 per edge); `*needed` (may be NULL) receives `2 * edges`.
+ * `len = 0` only asks for the length.
+ */
+epi_status epi_tissue_edges(epi_tissue *t,
+                            uint32_t *pairs,
+                            size_t len,
+                            size_t *needed);
+
+/**
+ * The periodic image shift of each edge's second node, in the order of `epi_tissue_edges`: edge `e` joins
+ * node `i` to the image `r_j + (shifts[2e] box_x, shifts[2e + 1] box_y, 0)`. `len` in elements (2 per edge).
+ */
+epi_status epi_tissue_edge_shifts(epi_tissue *t,
+                                  int32_t *shifts,
+                                  size_t len,
+                                  size_t *needed);
+
+/**
+ * The triangles of the epithelial surface `S^E` as node-index triples, each once, with the normal
+ * `(v1 - v0) x (v2 - v0)` (in minimum-image geometry) pointing away from the stroma. `len` in elements
+ * (3 per triangle); `*needed` (may be NULL) receives `3 * triangles`. `len = 0` only asks for the length.
+ */
+epi_status epi_tissue_surface(epi_tissue *t,
+                              uint32_t *triangles,
+                              size_t len,
+                              size_t *needed);
+
+/**
+ * The model energies at the current positions and connectivity: `*spring` = `U_s` (cell-cell springs
+ * shorter than the cutoff), `*bending` = `U_b = sum_j beta |G_j|^alpha` over the epithelial surface.
+ * Either pointer may be NULL if that value is not wanted.
+ */
+epi_status epi_tissue_energy(epi_tissue *t,
+                             double *spring,
+                             double *bending);
+
+/**
+ * The model forces at the current positions and connectivity into `fxyz` (len >= 3 n): on cells
+ * `-grad(U_s + U_b)`, on ghosts the ghost springs of all their neighbours; user forces excluded.
+ */
+epi_status epi_tissue_forces(epi_tissue *t, double *fxyz, size_t len);
+
+/**
+ * Per node: `g[i]` = `G_i = (2 pi - phi_i) / A_i` and `area[i]` = `A_i` (one third of the areas of its
+ * `S^E` triangles); both 0 for nodes not on the surface. `len` >= n for each buffer.
+ */
+epi_status epi_tissue_curvature(epi_tissue *t,
+                                double *g,
+                                double *area,
+                                size_t len);
 
 #ifdef __cplusplus
 }  // extern "C"

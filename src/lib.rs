@@ -9,16 +9,22 @@
 //! Modules own one concern each: `geometry` the periodic box, `params` the model parameters, `tissue` the
 //! node arrays, `scene` configured tissues, `io` output files, `ffi` the C ABI (the only `unsafe` code).
 
+pub mod connectivity;
+pub mod delaunay;
 pub mod error;
 pub mod ffi;
+pub mod forces;
 pub mod geometry;
 pub mod io;
+pub mod mechanics;
+pub mod model;
 pub mod params;
 pub mod scene;
 pub mod tissue;
 
 pub use error::{Error, Result};
 pub use geometry::{PeriodicBox, Vec3};
+pub use model::Model;
 pub use params::Params;
 pub use scene::lattice::{new_lattice, LatticeSize};
-pub use tissue::{Kind, Tissue};
+pub use tissue::{CellState, Kind, Tissue};

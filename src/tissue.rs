@@ -39,7 +39,22 @@ impl Kind {
     }
 }
 
-/// A simulated tissue.
+/// The state of a cell (meaningful for epithelial cells; stromal cells and ghosts stay `Differentiated`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum CellState {
+    /// Cycling: divides when its age reaches its cycle duration.
+    Proliferative = 0,
+    /// Not cycling (its cycle pauses).
+    Differentiated = 1,
+    /// Dying: shrinks away from its epithelial neighbours and is removed `apoptosis_duration` after onset.
+    Apoptotic = 2,
+}
+
+/// Marks "no sister" in [`Tissue::sisters`].
+pub const NO_SISTER: u64 = u64::MAX;
+
+/// A simulated tissue: the node arrays (structure of arrays, one entry per node in the current order).
 #[derive(Clone, Debug)]
 pub struct Tissue {
     params: Params,
@@ -49,6 +64,13 @@ pub struct Tissue {
     kind: Vec<Kind>,
     id: Vec<u64>,
     next_id: u64,
+    state: Vec<CellState>,
+    /// Age since birth (h).
+    age: Vec<f64>,
+    /// Time at which apoptosis began (h; meaningful only for `Apoptotic` cells).
+    apoptosis_start: Vec<f64>,
+    /// Id of the other daughter of the division that made this cell, or `NO_SISTER`.
+    sister: Vec<u64>,
     rng: ChaCha8Rng,
 }
 
@@ -123,6 +145,10 @@ impl Tissue {
             kind,
             id: (0..n).collect(),
             next_id: n,
+            state: vec![CellState::Differentiated; n as usize],
+            age: vec![0.0; n as usize],
+            apoptosis_start: vec![0.0; n as usize],
+            sister: vec![NO_SISTER; n as usize],
             rng: ChaCha8Rng::seed_from_u64(seed),
         })
     }
@@ -155,6 +181,33 @@ impl Tissue {
     /// Stable ids, in the current node order.
     pub fn ids(&self) -> &[u64] {
         &self.id
+    }
+    /// Cell states.
+    pub fn states(&self) -> &[CellState] {
+        &self.state
+    }
+    /// Ages since birth (h).
+    pub fn ages(&self) -> &[f64] {
+        &self.age
+    }
+    /// Onset times of apoptosis (h), read for `Apoptotic` cells only.
+    pub fn apoptosis_start(&self) -> &[f64] {
+        &self.apoptosis_start
+    }
+    /// Sister ids (`NO_SISTER` if none).
+    pub fn sisters(&self) -> &[u64] {
+        &self.sister
+    }
+    /// Whether any edge can have a rest length other than `rest_length`: an apoptotic cell, or sisters
+    /// still within their growth time. When false the force evaluation skips the per-edge rules.
+    pub fn has_special_rest_lengths(&self) -> bool {
+        let grow = self.params.growth_time;
+        self.state.iter().any(|&s| s == CellState::Apoptotic)
+            || self
+                .sister
+                .iter()
+                .zip(&self.age)
+                .any(|(&s, &a)| s != NO_SISTER && a < grow)
     }
     /// The next id a new node will receive.
     pub fn next_id(&self) -> u64 {

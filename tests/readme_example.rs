@@ -44,7 +44,12 @@ fn c_new_user_program_passes() {
     let dir = scratch("c_new_user");
     let b = cc_build(false, &dir);
     let exe = dir.join("new_user");
-    compile_and_link(&b, &[root().join("cpp_tests/c/new_user.c")], &exe, &["-Werror".into()]);
+    compile_and_link(
+        &b,
+        &[root().join("cpp_tests/c/new_user.c")],
+        &exe,
+        &["-Werror".into()],
+    );
     let (ok, stdout, stderr) = run(&exe, &[]);
     assert!(ok, "{stdout}{stderr}");
     assert!(stdout.contains(" 0 failed"), "{stdout}");

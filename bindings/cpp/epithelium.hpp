@@ -124,11 +124,47 @@ class Tissue {
   /// Moves nodes without wrapping or re-triangulating (exactly 3 * size() doubles).
   void set_positions(const std::vector<double>& xyz) { check(epi_tissue_set_positions(t_, xyz.data(), xyz.size())); }
 
+  /// Rebuilds the connectivity from the current positions.
+  void remesh() { check(epi_tissue_remesh(t_)); }
+
+  /// Edges as node-index pairs (2 per edge), and the periodic shift of each edge's second node.
+  std::vector<uint32_t> edges() const { return sized<uint32_t>(epi_tissue_edges); }
+  std::vector<int32_t> edge_shifts() const { return sized<int32_t>(epi_tissue_edge_shifts); }
+  /// Triangles of the epithelial surface S^E (3 node indices each).
+  std::vector<uint32_t> surface() const { return sized<uint32_t>(epi_tissue_surface); }
+
+  /// Model forces: -grad(U_s + U_b) on cells, ghost springs on ghosts (3 * size() doubles).
+  std::vector<double> forces() const {
+    std::vector<double> f(3 * size());
+    check(epi_tissue_forces(t_, f.data(), f.size()));
+    return f;
+  }
+  /// {U_s, U_b}.
+  std::array<double, 2> energy() const {
+    std::array<double, 2> e{};
+    check(epi_tissue_energy(t_, &e[0], &e[1]));
+    return e;
+  }
+  /// G_j and A_j per node.
+  std::pair<std::vector<double>, std::vector<double>> curvature() const {
+    std::vector<double> g(size()), a(size());
+    check(epi_tissue_curvature(t_, g.data(), a.data(), size()));
+    return {g, a};
+  }
+
   /// The raw handle, still owned by this object.
   epi_tissue* get() const noexcept { return t_; }
 
  private:
   explicit Tissue(epi_tissue* t) : t_(t) {}
+  template <class T, class F>
+  std::vector<T> sized(F f) const {
+    size_t n = 0;
+    check(f(t_, nullptr, 0, &n));
+    std::vector<T> v(n);
+    if (n > 0) check(f(t_, v.data(), v.size(), &n));
+    return v;
+  }
   epi_tissue* t_ = nullptr;
 };
 

@@ -16,6 +16,7 @@ use std::sync::OnceLock;
 
 use crate::error::{Error, Result};
 use crate::geometry::{PeriodicBox, Vec3};
+use crate::model::Model;
 use crate::params::{Params, DEFAULT_PARAMS};
 use crate::scene::lattice::{new_lattice, LatticeSize};
 use crate::tissue::{Kind, Tissue};
@@ -55,7 +56,7 @@ pub const EPI_EPITHELIAL: i32 = 2;
 /// Opaque handle to a tissue. Create with `epi_tissue_new_lattice` or `epi_tissue_new`, release with
 /// `epi_tissue_free`. One tissue must not be used from two threads at once; different tissues may.
 pub struct epi_tissue {
-    inner: Tissue,
+    inner: Model,
 }
 
 thread_local! {
@@ -105,11 +106,15 @@ fn boundary(func: &str, f: impl FnOnce() -> Result<()>) -> epi_status {
 
 // ---- pointer conversions: the only unsafe code of the crate -------------------------------------------
 
-unsafe fn tissue_ref<'a>(t: *const epi_tissue) -> Result<&'a Tissue> {
+unsafe fn model_ref<'a>(t: *const epi_tissue) -> Result<&'a Model> {
     t.as_ref().map(|h| &h.inner).ok_or(Error::Null("t"))
 }
 
-unsafe fn tissue_mut<'a>(t: *mut epi_tissue) -> Result<&'a mut Tissue> {
+unsafe fn tissue_ref<'a>(t: *const epi_tissue) -> Result<&'a Tissue> {
+    model_ref(t).map(Model::tissue)
+}
+
+unsafe fn model_mut<'a>(t: *mut epi_tissue) -> Result<&'a mut Model> {
     t.as_mut().map(|h| &mut h.inner).ok_or(Error::Null("t"))
 }
 
@@ -159,8 +164,33 @@ fn as_vec3(xyz: &[f64]) -> Vec<Vec3> {
     xyz.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
 }
 
-fn into_handle(t: Tissue, out: &mut *mut epi_tissue) {
-    *out = Box::into_raw(Box::new(epi_tissue { inner: t }));
+fn into_handle(t: Tissue, out: &mut *mut epi_tissue) -> Result<()> {
+    let m = Model::new(t)?;
+    *out = Box::into_raw(Box::new(epi_tissue { inner: m }));
+    Ok(())
+}
+
+/// Writes `data` into a caller buffer of `len` elements with a `*_needed` out-argument: `len = 0` only
+/// reports the length (the buffer may then be NULL); a shorter non-zero buffer is refused.
+unsafe fn write_with_needed<T: Copy>(
+    data: impl ExactSizeIterator<Item = T>,
+    buf: *mut T,
+    len: usize,
+    needed: *mut usize,
+    arg: &'static str,
+) -> Result<()> {
+    let n = data.len();
+    if let Some(w) = needed.as_mut() {
+        *w = n;
+    }
+    if len == 0 {
+        return Ok(());
+    }
+    let out = out_slice(buf, len, n, arg)?;
+    for (o, v) in out.iter_mut().zip(data) {
+        *o = v;
+    }
+    Ok(())
 }
 
 // ---- versions and errors -----------------------------------------------------------------------------
@@ -288,8 +318,7 @@ pub unsafe extern "C" fn epi_tissue_new_lattice(
         };
         let params = params_or_default(params)?;
         let t = new_lattice(LatticeSize { nx, ny, nz, ng }, perturb, params, seed)?;
-        into_handle(t, out);
-        Ok(())
+        into_handle(t, out)
     })
 }
 
@@ -330,8 +359,7 @@ pub unsafe extern "C" fn epi_tissue_new(
             params,
             seed,
         )?;
-        into_handle(t, out);
-        Ok(())
+        into_handle(t, out)
     })
 }
 
@@ -348,7 +376,7 @@ pub unsafe extern "C" fn epi_tissue_free(t: *mut epi_tissue) {
 /// Number of nodes, ghosts included (0 for NULL).
 #[no_mangle]
 pub unsafe extern "C" fn epi_tissue_len(t: *const epi_tissue) -> usize {
-    t.as_ref().map_or(0, |h| h.inner.len())
+    t.as_ref().map_or(0, |h| h.inner.tissue().len())
 }
 
 /// The tissue's time (h).
@@ -435,7 +463,7 @@ pub unsafe extern "C" fn epi_tissue_set_positions(
     len: usize,
 ) -> epi_status {
     boundary("epi_tissue_set_positions", || {
-        let t = tissue_mut(t)?;
+        let t = model_mut(t)?;
         let xyz = in_slice(xyz, len, "xyz")?;
         if len != 3 * t.len() {
             return Err(Error::invalid(format!(
@@ -445,6 +473,158 @@ pub unsafe extern "C" fn epi_tissue_set_positions(
             )));
         }
         t.set_positions(&as_vec3(xyz))
+    })
+}
+
+// ---- connectivity ------------------------------------------------------------------------------------
+
+/// Rebuilds the connectivity (the periodic Delaunay triangulation of all nodes, its edges and the
+/// epithelial surface) from the current positions. On failure (`EPI_ERR_GEOMETRY`: coincident nodes, a box
+/// too small) the previous connectivity is kept.
+#[no_mangle]
+pub unsafe extern "C" fn epi_tissue_remesh(t: *mut epi_tissue) -> epi_status {
+    boundary("epi_tissue_remesh", || model_mut(t)?.remesh())
+}
+
+/// The edges of the connectivity as node-index pairs (`pairs[2e]`, `pairs[2e + 1]`, first < second, or
+/// equal for a node joined to its own periodic image), sorted; edges that cross the triangulation's z gap
+/// are excluded. `len` is in elements (2 per edge); `*needed` (may be NULL) receives `2 * edges`.
+/// `len = 0` only asks for the length.
+#[no_mangle]
+pub unsafe extern "C" fn epi_tissue_edges(
+    t: *mut epi_tissue,
+    pairs: *mut u32,
+    len: usize,
+    needed: *mut usize,
+) -> epi_status {
+    boundary("epi_tissue_edges", || {
+        let m = model_ref(t)?;
+        let e = m.edges();
+        write_with_needed(
+            e.iter()
+                .flat_map(|e| [e.i, e.j])
+                .collect::<Vec<_>>()
+                .into_iter(),
+            pairs,
+            len,
+            needed,
+            "pairs",
+        )
+    })
+}
+
+/// The periodic image shift of each edge's second node, in the order of `epi_tissue_edges`: edge `e` joins
+/// node `i` to the image `r_j + (shifts[2e] box_x, shifts[2e + 1] box_y, 0)`. `len` in elements (2 per edge).
+#[no_mangle]
+pub unsafe extern "C" fn epi_tissue_edge_shifts(
+    t: *mut epi_tissue,
+    shifts: *mut i32,
+    len: usize,
+    needed: *mut usize,
+) -> epi_status {
+    boundary("epi_tissue_edge_shifts", || {
+        let m = model_ref(t)?;
+        let e = m.edges();
+        write_with_needed(
+            e.iter()
+                .flat_map(|e| e.shift)
+                .collect::<Vec<_>>()
+                .into_iter(),
+            shifts,
+            len,
+            needed,
+            "shifts",
+        )
+    })
+}
+
+/// The triangles of the epithelial surface `S^E` as node-index triples, each once, with the normal
+/// `(v1 - v0) x (v2 - v0)` (in minimum-image geometry) pointing away from the stroma. `len` in elements
+/// (3 per triangle); `*needed` (may be NULL) receives `3 * triangles`. `len = 0` only asks for the length.
+#[no_mangle]
+pub unsafe extern "C" fn epi_tissue_surface(
+    t: *mut epi_tissue,
+    triangles: *mut u32,
+    len: usize,
+    needed: *mut usize,
+) -> epi_status {
+    boundary("epi_tissue_surface", || {
+        let m = model_ref(t)?;
+        let s = m.surface();
+        write_with_needed(
+            s.iter().flat_map(|t| t.v).collect::<Vec<_>>().into_iter(),
+            triangles,
+            len,
+            needed,
+            "triangles",
+        )
+    })
+}
+
+// ---- energies and forces -----------------------------------------------------------------------------
+
+/// The model energies at the current positions and connectivity: `*spring` = `U_s` (cell-cell springs
+/// shorter than the cutoff), `*bending` = `U_b = sum_j beta |G_j|^alpha` over the epithelial surface.
+/// Either pointer may be NULL if that value is not wanted.
+#[no_mangle]
+pub unsafe extern "C" fn epi_tissue_energy(
+    t: *mut epi_tissue,
+    spring: *mut f64,
+    bending: *mut f64,
+) -> epi_status {
+    boundary("epi_tissue_energy", || {
+        let m = model_mut(t)?;
+        let e = m.energies()?;
+        if let Some(s) = spring.as_mut() {
+            *s = e.spring;
+        }
+        if let Some(b) = bending.as_mut() {
+            *b = e.bending;
+        }
+        Ok(())
+    })
+}
+
+/// The model forces at the current positions and connectivity into `fxyz` (len >= 3 n): on cells
+/// `-grad(U_s + U_b)`, on ghosts the ghost springs of all their neighbours; user forces excluded.
+#[no_mangle]
+pub unsafe extern "C" fn epi_tissue_forces(
+    t: *mut epi_tissue,
+    fxyz: *mut f64,
+    len: usize,
+) -> epi_status {
+    boundary("epi_tissue_forces", || {
+        let m = model_mut(t)?;
+        let n = m.tissue().len();
+        let out = out_slice(fxyz, len, 3 * n, "fxyz")?;
+        let mut f = vec![[0.0; 3]; n];
+        m.forces(&mut f)?;
+        for (o, v) in out.chunks_exact_mut(3).zip(&f) {
+            o.copy_from_slice(v);
+        }
+        Ok(())
+    })
+}
+
+/// Per node: `g[i]` = `G_i = (2 pi - phi_i) / A_i` and `area[i]` = `A_i` (one third of the areas of its
+/// `S^E` triangles); both 0 for nodes not on the surface. `len` >= n for each buffer.
+#[no_mangle]
+pub unsafe extern "C" fn epi_tissue_curvature(
+    t: *mut epi_tissue,
+    g: *mut f64,
+    area: *mut f64,
+    len: usize,
+) -> epi_status {
+    boundary("epi_tissue_curvature", || {
+        let m = model_ref(t)?;
+        let n = m.tissue().len();
+        let g = out_slice(g, len, n, "g")?;
+        let area = out_slice(area, len, n, "area")?;
+        let (mut gv, mut av) = (vec![0.0; n], vec![0.0; n]);
+        m.curvature(&mut gv, &mut av)?;
+        g.copy_from_slice(&gv);
+        area.copy_from_slice(&av);
+        Ok(())
     })
 }
 

@@ -1,0 +1,218 @@
+//! The model forces of a tissue: assembles the pure kernels of `forces` from the tissue's state.
+//!
+//! `F = -grad(U_s + U_b)` on cells, where `U_s` sums the cell-cell springs shorter than the cutoff and
+//! `U_b = sum_j beta |G_j|^alpha` runs over the epithelial surface `S^E`; ghosts feel the ghost springs of
+//! all their neighbours and exert nothing. Only what is switched on runs: with `beta = 0` the surface is not
+//! visited, and a tissue without ghosts has no ghost edges to loop over.
+
+use crate::connectivity::Connectivity;
+use crate::error::{Error, Result};
+use crate::forces::bending::{
+    bending_energy, bending_forces, curvature, BendingLaw, BendingParams,
+};
+use crate::forces::rest_length::{rest_length, EndState, RestLengthParams};
+use crate::forces::spring::{spring_energy, spring_forces, SpringParams};
+use crate::forces::{ForceError, KindCode, NodeKind};
+use crate::geometry::{PeriodicBox, Vec3};
+use crate::params::Params;
+use crate::tissue::{CellState, Kind, Tissue};
+
+impl KindCode for Kind {
+    #[inline]
+    fn code(self) -> i64 {
+        self as i64
+    }
+}
+
+/// The two model energies.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Energies {
+    /// `U_s`: cell-cell springs.
+    pub spring: f64,
+    /// `U_b`: bending.
+    pub bending: f64,
+}
+
+/// Scratch buffers of a force evaluation, kept by the tissue so that the step loop does not allocate.
+#[derive(Clone, Debug, Default)]
+pub struct Workspace {
+    pub rest: Vec<f64>,
+    pub g: Vec<f64>,
+    pub area: Vec<f64>,
+    pub coef: Vec<[f64; 2]>,
+}
+
+impl Workspace {
+    fn resize(&mut self, n: usize, edges: usize) {
+        self.rest.resize(edges, 1.0);
+        self.g.resize(n, 0.0);
+        self.area.resize(n, 0.0);
+        self.coef.resize(n, [0.0; 2]);
+    }
+}
+
+/// Spring parameters from the model parameters.
+pub fn spring_params(p: &Params) -> SpringParams {
+    SpringParams {
+        k: p.k,
+        p_same: p.p_same,
+        p_diff: p.p_diff,
+        cutoff: p.cutoff,
+        k_ghost: p.k_ghost,
+    }
+}
+
+/// Bending parameters from the model parameters (the paper's power law).
+pub fn bending_params(p: &Params) -> BendingParams {
+    BendingParams {
+        beta: p.beta,
+        alpha: p.alpha,
+        law: BendingLaw::Power,
+    }
+}
+
+/// Maps a kernel error to the engine's error.
+pub fn force_error(e: ForceError) -> Error {
+    match e {
+        ForceError::DegenerateTriangle { .. } | ForceError::ZeroLengthEdge { .. } => {
+            Error::Geometry(format!("{e}: move the nodes apart or remesh"))
+        }
+        ForceError::NonFiniteEdge { .. } | ForceError::NonFiniteCurvature { .. } | ForceError::NonFiniteForce { .. } => {
+            Error::Numerical(e.to_string())
+        }
+        ForceError::InvalidParameter { name } => Error::invalid(format!(
+            "parameter `{name}` is outside the domain the force law accepts (the power law needs `alpha` >= 1)"
+        )),
+        _ => Error::invalid(e.to_string()),
+    }
+}
+
+fn end_state(t: &Tissue, i: usize) -> EndState {
+    let kind = match t.kinds()[i] {
+        Kind::Ghost => NodeKind::Ghost,
+        Kind::Stromal => NodeKind::Stromal,
+        Kind::Epithelial => NodeKind::Epithelial,
+    };
+    match t.states()[i] {
+        CellState::Apoptotic => EndState {
+            kind,
+            apoptosis_time: Some(t.time() - t.apoptosis_start()[i]),
+        },
+        _ => EndState::healthy(kind),
+    }
+}
+
+/// Rest length of every edge from the tissue's cell states (MODEL.md rules; see `forces::rest_length`).
+pub fn fill_rest_lengths(t: &Tissue, conn: &Connectivity, rest: &mut Vec<f64>) {
+    let p = t.params();
+    let rp = RestLengthParams {
+        t_grow: p.growth_time,
+        division_separation: p.division_separation,
+    };
+    rest.clear();
+    if !t.has_special_rest_lengths() {
+        rest.resize(conn.edges().len(), p.rest_length);
+        return;
+    }
+    let (ids, sisters, ages) = (t.ids(), t.sisters(), t.ages());
+    rest.extend(conn.edges().iter().map(|e| {
+        let (i, j) = (e.i as usize, e.j as usize);
+        let sister_age = (sisters[i] == ids[j] && sisters[j] == ids[i]).then(|| ages[i]);
+        p.rest_length * rest_length(end_state(t, i), end_state(t, j), sister_age, &rp)
+    }));
+}
+
+/// Adds the model forces at the tissue's current positions into `out` (zeroed first) and returns the
+/// energies. On error `out` must be discarded; nothing else changes.
+pub fn model_forces(
+    t: &Tissue,
+    conn: &Connectivity,
+    ws: &mut Workspace,
+    out: &mut [Vec3],
+) -> Result<Energies> {
+    let n = t.len();
+    if out.len() != n {
+        return Err(Error::invalid(format!(
+            "force buffer of {} nodes for {n}",
+            out.len()
+        )));
+    }
+    ws.resize(n, conn.edges().len());
+    fill_rest_lengths(t, conn, &mut ws.rest);
+    out.iter_mut().for_each(|f| *f = [0.0; 3]);
+    let p = t.params();
+    let bx: PeriodicBox = t.periodic_box();
+    let spring = spring_forces(
+        t.positions(),
+        &bx,
+        t.kinds(),
+        conn.edges(),
+        &ws.rest,
+        &spring_params(p),
+        out,
+    )
+    .map_err(force_error)?;
+    let bending = if p.beta != 0.0 && !conn.surface().is_empty() {
+        bending_forces(
+            t.positions(),
+            &bx,
+            conn.surface(),
+            &bending_params(p),
+            &mut ws.g,
+            &mut ws.area,
+            &mut ws.coef,
+            out,
+        )
+        .map_err(force_error)?
+    } else {
+        0.0
+    };
+    if let Some(i) = out.iter().position(|f| !f.iter().all(|v| v.is_finite())) {
+        return Err(Error::Numerical(format!(
+            "the model force on node {i} is not finite"
+        )));
+    }
+    Ok(Energies { spring, bending })
+}
+
+/// The energies at the current positions.
+pub fn model_energies(t: &Tissue, conn: &Connectivity, ws: &mut Workspace) -> Result<Energies> {
+    let n = t.len();
+    ws.resize(n, conn.edges().len());
+    fill_rest_lengths(t, conn, &mut ws.rest);
+    let p = t.params();
+    let bx = t.periodic_box();
+    let spring = spring_energy(
+        t.positions(),
+        &bx,
+        t.kinds(),
+        conn.edges(),
+        &ws.rest,
+        &spring_params(p),
+    )
+    .map_err(force_error)?;
+    let bending = if p.beta != 0.0 && !conn.surface().is_empty() {
+        bending_energy(
+            t.positions(),
+            &bx,
+            conn.surface(),
+            &bending_params(p),
+            &mut ws.g,
+            &mut ws.area,
+        )
+        .map_err(force_error)?
+    } else {
+        0.0
+    };
+    Ok(Energies { spring, bending })
+}
+
+/// `G_j` and `A_j` per node (0 off the surface).
+pub fn surface_curvature(
+    t: &Tissue,
+    conn: &Connectivity,
+    g: &mut [f64],
+    area: &mut [f64],
+) -> Result<()> {
+    curvature(t.positions(), &t.periodic_box(), conn.surface(), g, area).map_err(force_error)
+}

@@ -1,0 +1,95 @@
+//! The assembled model on the paper's lattice: connectivity, surface, forces and energies together.
+
+use epithelium::{new_lattice, Kind, LatticeSize, Model, Params};
+
+fn lattice(size: [u32; 4], perturb: f64, seed: u64) -> Model {
+    let s = LatticeSize {
+        nx: size[0],
+        ny: size[1],
+        nz: size[2],
+        ng: size[3],
+    };
+    Model::new(new_lattice(s, [perturb; 3], Params::default(), seed).unwrap()).unwrap()
+}
+
+#[test]
+fn flat_lattice_surface_is_closed_with_2_nx_ny_triangles() {
+    for size in [[8, 10, 2, 1], [12, 14, 3, 1], [6, 4, 2, 2]] {
+        let m = lattice(size, 0.0, 1);
+        let (nx, ny) = (size[0] as usize, size[1] as usize);
+        let s = m.surface();
+        assert_eq!(s.len(), 2 * nx * ny, "size {size:?}");
+        let kinds = m.tissue().kinds();
+        assert!(s
+            .iter()
+            .all(|t| t.v.iter().all(|&v| kinds[v as usize] == Kind::Epithelial)));
+        // Each edge of S^E in exactly two triangles; V - E + F = 0 (a torus).
+        let mut edges = std::collections::HashMap::new();
+        for t in s {
+            for k in 0..3 {
+                let (a, b) = (
+                    (t.v[k], t.shift[k]),
+                    (t.v[(k + 1) % 3], t.shift[(k + 1) % 3]),
+                );
+                let (a, b) = if a.0 <= b.0 { (a, b) } else { (b, a) };
+                let rel = [b.1[0] - a.1[0], b.1[1] - a.1[1]];
+                *edges.entry((a.0, b.0, rel)).or_insert(0) += 1;
+            }
+        }
+        assert!(edges.values().all(|&c| c == 2), "size {size:?}");
+        let v = kinds.iter().filter(|&&k| k == Kind::Epithelial).count();
+        assert_eq!(
+            v as i64 - edges.len() as i64 + s.len() as i64,
+            0,
+            "Euler characteristic, size {size:?}"
+        );
+    }
+}
+
+#[test]
+fn flat_lattice_feels_no_force() {
+    let mut m = lattice([8, 10, 2, 1], 0.0, 1);
+    let mut f = vec![[0.0; 3]; m.len()];
+    let e = m.forces(&mut f).unwrap();
+    let worst = f
+        .iter()
+        .flat_map(|v| v.iter())
+        .fold(0.0f64, |a, &b| a.max(b.abs()));
+    assert!(worst < 1e-12, "largest force component {worst}");
+    // Springs between layers are not at rest (lengths 0.89 and 1.14 for dz = 0.7384): they balance.
+    assert!(e.spring > 0.0, "{e:?}");
+    // A flat sheet has G = 0 everywhere, hence no bending energy.
+    assert!(e.bending.abs() < 1e-12, "{e:?}");
+}
+
+#[test]
+fn cell_forces_are_minus_the_energy_gradient() {
+    // Central differences of U_s + U_b on cell coordinates, h = 1e-6, on a perturbed lattice.
+    let mut m = lattice([8, 10, 2, 1], 0.2, 3);
+    let n = m.len();
+    let mut f = vec![[0.0; 3]; n];
+    m.forces(&mut f).unwrap();
+    let pos0 = m.tissue().positions().to_vec();
+    let kinds = m.tissue().kinds().to_vec();
+    let h = 1e-6;
+    let mut worst: f64 = 0.0;
+    let scale = f
+        .iter()
+        .flat_map(|v| v.iter())
+        .fold(0.0f64, |a, &b| a.max(b.abs()));
+    for i in (0..n).filter(|&i| kinds[i] != Kind::Ghost).step_by(7) {
+        for d in 0..3 {
+            let mut p = pos0.clone();
+            p[i][d] += h;
+            m.set_positions(&p).unwrap();
+            let up = m.energies().unwrap();
+            p[i][d] -= 2.0 * h;
+            m.set_positions(&p).unwrap();
+            let dn = m.energies().unwrap();
+            let fd = -((up.spring + up.bending) - (dn.spring + dn.bending)) / (2.0 * h);
+            worst = worst.max((fd - f[i][d]).abs() / scale);
+        }
+    }
+    m.set_positions(&pos0).unwrap();
+    assert!(worst < 1e-6, "relative error {worst}");
+}
