@@ -37,6 +37,21 @@
 #define EPI_EPITHELIAL 2
 
 /**
+ * Cell state: cycling.
+ */
+#define EPI_PROLIFERATIVE 0
+
+/**
+ * Cell state: not cycling.
+ */
+#define EPI_DIFFERENTIATED 1
+
+/**
+ * Cell state: dying (removed `apoptosis_duration` after onset).
+ */
+#define EPI_APOPTOTIC 2
+
+/**
  * Marks "no sister" in [`Tissue::sisters`].
  */
 #define NO_SISTER UINT64_MAX
@@ -144,6 +159,39 @@ typedef struct {
    */
   double reserved[24];
 } epi_params;
+
+/**
+ * A user force. Called once per force evaluation with the current positions (`xyz`, 3n doubles), kinds
+ * and time; writes 3n doubles into `fxyz` (zeroed before the call), which are added to the model forces.
+ * A non-zero return aborts the step with `EPI_ERR_CALLBACK` and the tissue stays as before the step. The
+ * callback must not unwind (C++: catch everything and return non-zero).
+ */
+typedef int32_t (*epi_force_fn)(void *user,
+                                size_t n,
+                                const double *xyz,
+                                const int32_t *kinds,
+                                double t,
+                                double *fxyz);
+
+/**
+ * Counts of events since the tissue was created.
+ */
+typedef struct {
+  uint64_t divisions;
+  /**
+   * Cells that entered apoptosis (renewal and density-dependent death).
+   */
+  uint64_t apoptosis_onsets;
+  /**
+   * Apoptotic cells removed at the end of apoptosis.
+   */
+  uint64_t apoptotic_removals;
+  uint64_t anoikis_removals;
+  /**
+   * Full rebuilds of the connectivity.
+   */
+  uint64_t rebuilds;
+} epi_events;
 
 /**
  * Local indices of the face opposite vertex `k`, ordered so that the face normal points at `k`
@@ -381,6 +429,59 @@ epi_status epi_tissue_curvature(epi_tissue *t,
                                 double *g,
                                 double *area,
                                 size_t len);
+
+/**
+ * Advances `nsteps` steps of forward Euler (`dt` of the parameters), events included, in the order of
+ * MODEL.md: removals, divisions, connectivity update, forces (model + user), move, wrap and pins, time.
+ * If a step fails (`EPI_ERR_CALLBACK`, `EPI_ERR_NUMERICAL`, `EPI_ERR_GEOMETRY`) that step is undone; the
+ * steps before it in this call are kept (`epi_tissue_time` tells how far it got).
+ */
+epi_status epi_tissue_step(epi_tissue *t,
+                           uint64_t nsteps);
+
+/**
+ * Registers a user force; `*id` receives its id for `epi_tissue_remove_force`.
+ */
+epi_status epi_tissue_add_force(epi_tissue *t, epi_force_fn f, void *user, uint32_t *id);
+
+/**
+ * Removes the user force `id`.
+ */
+epi_status epi_tissue_remove_force(epi_tissue *t, uint32_t id);
+
+/**
+ * Switches a rule of the scene on or off. Names: "proliferation" (0 off, 1 all epithelial cells,
+ * 2 by region), "renewal", "anoikis", "density_death", "z_anchor" (0/1), "pin" (1: fixed geometry, epithelial
+ * z pinned at the current mean epithelial height; 0: off), "pin_height" (pin at this z). Everything is off
+ * by default, and what is off costs nothing.
+ */
+epi_status epi_tissue_set_option(epi_tissue *t,
+                                 const char *name,
+                                 double value);
+
+/**
+ * Reads an option (names as `epi_tissue_set_option`; "pin" is 1 when pinned, "pin_height" NaN when not).
+ */
+epi_status epi_tissue_get_option(const epi_tissue *t,
+                                 const char *name,
+                                 double *value);
+
+/**
+ * Copies the cell states (EPI_PROLIFERATIVE, EPI_DIFFERENTIATED, EPI_APOPTOTIC) into `states` (len >= n).
+ */
+epi_status epi_tissue_states(const epi_tissue *t,
+                             int32_t *states,
+                             size_t len);
+
+/**
+ * Copies the ages since birth (h) into `ages` (len >= n).
+ */
+epi_status epi_tissue_ages(const epi_tissue *t, double *ages, size_t len);
+
+/**
+ * The event counts since creation.
+ */
+epi_status epi_tissue_events(const epi_tissue *t, epi_events *out);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -10,7 +10,8 @@
 //! of the wrapped triangulation becomes `(i, j, shift - s_j + s_i)`. Energies are then smooth functions of
 //! the stored positions for as long as the connectivity is kept.
 
-use crate::delaunay::{DelaunayError, Image, Options, PeriodicDelaunay};
+use crate::delaunay::predicates::Frame;
+use crate::delaunay::{DelaunayError, Image, Options, PeriodicDelaunay, FACE};
 use crate::error::{Error, Result};
 use crate::geometry::{PeriodicBox, PeriodicEdge, PeriodicTriangle, Shift, Vec3};
 use crate::tissue::Kind;
@@ -19,10 +20,16 @@ use crate::tissue::Kind;
 #[derive(Clone, Debug)]
 pub struct Connectivity {
     tri: PeriodicDelaunay,
-    /// `s_k`: stored position of node `k` = wrapped position + `s_k . L`.
+    /// `s_k`: stored position of node `k` = wrapped position at build + `s_k . L`.
     wrap_shift: Vec<Shift>,
+    /// Edges and `S^E` in the triangulation's frame (positions wrapped at build).
+    tri_edges: Vec<PeriodicEdge>,
+    tri_surface: Vec<PeriodicTriangle>,
+    /// The same in the frame of the stored positions.
     edges: Vec<PeriodicEdge>,
     surface: Vec<PeriodicTriangle>,
+    /// Scratch frame of the Delaunay check (base = the stored positions).
+    frame: Frame,
 }
 
 /// Maps a triangulation error to the engine's error, keeping its message.
@@ -59,39 +66,111 @@ impl Connectivity {
         }
         let tri = PeriodicDelaunay::build_with(&wrapped, bbox, &Options { gap: z_gap })
             .map_err(geometry_error)?;
-        let edges = tri
-            .periodic_edges()
-            .into_iter()
-            .map(|e| {
-                let (si, sj) = (wrap_shift[e.i as usize], wrap_shift[e.j as usize]);
-                PeriodicEdge {
-                    i: e.i,
-                    j: e.j,
-                    shift: [e.shift[0] - sj[0] + si[0], e.shift[1] - sj[1] + si[1]],
-                }
-            })
-            .collect();
-        let surface = epithelial_surface(&tri, kinds)
-            .into_iter()
-            .map(|t| {
-                let mut shift = [[0; 2]; 3];
-                for k in 0..3 {
-                    let s = wrap_shift[t.v[k] as usize];
-                    shift[k] = [t.shift[k][0] - s[0], t.shift[k][1] - s[1]];
-                }
-                let base = shift[0];
-                for s in shift.iter_mut() {
-                    *s = [s[0] - base[0], s[1] - base[1]];
-                }
-                PeriodicTriangle { v: t.v, shift }
-            })
-            .collect();
-        Ok(Connectivity {
+        let tri_edges = tri.periodic_edges();
+        let tri_surface = epithelial_surface(&tri, kinds);
+        let frame = Frame {
+            base: Vec::new(),
+            len: [bbox.lx, bbox.ly, tri.lz()],
+        };
+        let mut c = Connectivity {
             tri,
             wrap_shift,
-            edges,
-            surface,
-        })
+            tri_edges,
+            tri_surface,
+            edges: Vec::new(),
+            surface: Vec::new(),
+            frame,
+        };
+        c.reframe();
+        Ok(c)
+    }
+
+    /// Recomputes the stored-frame edges and triangles from the triangulation's and the wrap shifts.
+    fn reframe(&mut self) {
+        let ws = &self.wrap_shift;
+        self.edges.clear();
+        self.edges.extend(self.tri_edges.iter().map(|e| {
+            let (si, sj) = (ws[e.i as usize], ws[e.j as usize]);
+            PeriodicEdge {
+                i: e.i,
+                j: e.j,
+                shift: [e.shift[0] - sj[0] + si[0], e.shift[1] - sj[1] + si[1]],
+            }
+        }));
+        self.surface.clear();
+        self.surface.extend(self.tri_surface.iter().map(|t| {
+            let mut shift = [[0; 2]; 3];
+            for k in 0..3 {
+                let s = ws[t.v[k] as usize];
+                shift[k] = [t.shift[k][0] - s[0], t.shift[k][1] - s[1]];
+            }
+            let base = shift[0];
+            for s in shift.iter_mut() {
+                *s = [s[0] - base[0], s[1] - base[1]];
+            }
+            PeriodicTriangle { v: t.v, shift }
+        }));
+    }
+
+    /// Records that the stored positions were wrapped: node `k` moved by `-removed[k] . L` (its stored
+    /// position is now `old - removed[k] . L`). The triangulation is unchanged; the stored-frame edges and
+    /// triangles are recomputed.
+    pub fn apply_wraps(&mut self, removed: &[Shift]) {
+        for (s, r) in self.wrap_shift.iter_mut().zip(removed) {
+            s[0] -= r[0];
+            s[1] -= r[1];
+        }
+        self.reframe();
+    }
+
+    /// Whether the triangulation is still the Delaunay triangulation of the stored positions `pos`: every
+    /// tetrahedron positively oriented and every face locally Delaunay (the far vertex of the neighbour
+    /// outside the circumsphere, in the perturbed sense), with the exact predicates of the build. On a valid
+    /// triangulation local Delaunay implies Delaunay, so this is exact and needs no search.
+    pub fn is_delaunay(&mut self, pos: &[Vec3]) -> bool {
+        if pos.len() != self.wrap_shift.len() {
+            return false;
+        }
+        self.frame.base.clear();
+        self.frame.base.extend_from_slice(pos);
+        let ws = &self.wrap_shift;
+        // The triangulation's image (v, o) is the stored position of v plus (o - s_v) periods.
+        let map = |im: Image| -> Image {
+            let s = ws[im.0 as usize];
+            (im.0, [im.1[0] - s[0], im.1[1] - s[1], im.1[2]])
+        };
+        let tets = self.tri.tetrahedra();
+        for (t, v) in tets.iter().enumerate() {
+            let v = v.map(map);
+            // Robust's convention: orient3d(b, a, c, d) > 0 for a positively oriented tetrahedron.
+            let rv = [v[1], v[0], v[2], v[3]];
+            if self.frame.orient3d(rv) <= 0 {
+                return false;
+            }
+            for k in 0..4 {
+                let (u, sh) = self.tri.adjacent(t, k);
+                if u < t {
+                    continue; // each face once
+                }
+                let w = tets[u];
+                let face = FACE[k].map(|m| tets[t][m]);
+                let Some(far) = w
+                    .iter()
+                    .map(|&(m, o)| (m, [o[0] + sh[0], o[1] + sh[1], o[2] + sh[2]]))
+                    .find(|x| !face.contains(x))
+                else {
+                    return false;
+                };
+                if self
+                    .frame
+                    .insphere_sos([rv[0], rv[1], rv[2], rv[3], map(far)])
+                    > 0
+                {
+                    return false;
+                }
+            }
+        }
+        true
     }
 
     /// The triangulation (of the wrapped positions).

@@ -7,15 +7,52 @@
 use crate::connectivity::Connectivity;
 use crate::error::{Error, Result};
 use crate::geometry::{PeriodicEdge, PeriodicTriangle, Vec3};
+use crate::integrate::EventCounts;
+use crate::lifecycle::Turnover;
 use crate::mechanics::{model_energies, model_forces, surface_curvature, Energies, Workspace};
-use crate::tissue::Tissue;
+use crate::tissue::{Kind, Tissue};
+
+/// A user force: called once per force evaluation with the positions, kinds and time; writes one force per
+/// node into the zeroed buffer, which is added to the model forces. An `Err` aborts the step.
+pub type UserForce =
+    Box<dyn FnMut(&[Vec3], &[Kind], f64, &mut [Vec3]) -> std::result::Result<(), String> + Send>;
+
+/// What a scene switches on beyond the forces (all off by default).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepOptions {
+    pub turnover: Turnover,
+    /// Fixed-geometry comparison: epithelial z is reset to this height after every move.
+    pub pin_height: Option<f64>,
+    /// Remove the mean z velocity of the cells from every node (the published migration runs' anchor).
+    pub z_anchor: bool,
+}
 
 /// A tissue and what is derived from it.
-#[derive(Clone, Debug)]
 pub struct Model {
-    tissue: Tissue,
-    conn: Connectivity,
+    pub(crate) tissue: Tissue,
+    pub(crate) conn: Connectivity,
     ws: Workspace,
+    pub(crate) options: StepOptions,
+    pub(crate) user: Vec<(u32, UserForce)>,
+    next_force_id: u32,
+    pub(crate) events: EventCounts,
+    /// The topology changed (division, removal): the connectivity must be rebuilt before the next forces.
+    pub(crate) conn_stale: bool,
+    pub(crate) force_buf: Vec<Vec3>,
+    pub(crate) user_buf: Vec<Vec3>,
+    pub(crate) pos_buf: Vec<Vec3>,
+}
+
+impl std::fmt::Debug for Model {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Model")
+            .field("nodes", &self.tissue.len())
+            .field("time", &self.tissue.time())
+            .field("options", &self.options)
+            .field("user_forces", &self.user.len())
+            .field("events", &self.events)
+            .finish()
+    }
 }
 
 impl Model {
@@ -26,6 +63,14 @@ impl Model {
             tissue,
             conn,
             ws: Workspace::default(),
+            options: StepOptions::default(),
+            user: Vec::new(),
+            next_force_id: 1,
+            events: EventCounts::default(),
+            conn_stale: false,
+            force_buf: Vec::new(),
+            user_buf: Vec::new(),
+            pos_buf: Vec::new(),
         })
     }
 
@@ -59,6 +104,7 @@ impl Model {
     /// Rebuilds the connectivity from the current positions; on error the old connectivity stays.
     pub fn remesh(&mut self) -> Result<()> {
         self.conn = Self::connect(&self.tissue)?;
+        self.conn_stale = false;
         Ok(())
     }
 
@@ -81,6 +127,60 @@ impl Model {
             ));
         }
         surface_curvature(&self.tissue, &self.conn, g, area)
+    }
+
+    /// The scene switches.
+    pub fn options(&self) -> &StepOptions {
+        &self.options
+    }
+
+    /// Sets the scene switches. Switching the pin on without a height pins at the mean epithelial height.
+    pub fn set_options(&mut self, o: StepOptions) -> Result<()> {
+        if let Some(z) = o.pin_height {
+            if !z.is_finite() {
+                return Err(Error::invalid(format!("pin height {z} is not finite")));
+            }
+        }
+        self.options = o;
+        Ok(())
+    }
+
+    /// The mean z of the epithelial cells (the fixed-geometry pin height `z_F`).
+    pub fn mean_epithelial_height(&self) -> Option<f64> {
+        let t = &self.tissue;
+        let (s, c) = t
+            .positions()
+            .iter()
+            .zip(t.kinds())
+            .filter(|(_, k)| **k == Kind::Epithelial)
+            .fold((0.0, 0usize), |(s, c), (p, _)| (s + p[2], c + 1));
+        (c > 0).then(|| s / c as f64)
+    }
+
+    /// Adds a user force; returns its id.
+    pub fn add_force(&mut self, f: UserForce) -> u32 {
+        let id = self.next_force_id;
+        self.next_force_id += 1;
+        self.user.push((id, f));
+        id
+    }
+
+    /// Removes the user force `id`.
+    pub fn remove_force(&mut self, id: u32) -> Result<()> {
+        let k = self
+            .user
+            .iter()
+            .position(|(i, _)| *i == id)
+            .ok_or_else(|| {
+                Error::invalid(format!("`id` = {id} names no user force of this tissue"))
+            })?;
+        drop(self.user.remove(k));
+        Ok(())
+    }
+
+    /// Event counts since creation.
+    pub fn events(&self) -> EventCounts {
+        self.events
     }
 
     /// The edges (not crossing the z gap), canonical.

@@ -3,7 +3,7 @@
 //! A `Tissue` owns what a C caller's `epi_tissue` handle holds. Every mutating method validates all of its
 //! input before it changes anything, so a failed call leaves the tissue exactly as it was.
 
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::{Error, Result};
@@ -64,6 +64,8 @@ pub struct Tissue {
     kind: Vec<Kind>,
     id: Vec<u64>,
     next_id: u64,
+    /// Steps taken; `time = steps * dt`.
+    steps: u64,
     state: Vec<CellState>,
     /// Age since birth (h).
     age: Vec<f64>,
@@ -71,7 +73,28 @@ pub struct Tissue {
     apoptosis_start: Vec<f64>,
     /// Id of the other daughter of the division that made this cell, or `NO_SISTER`.
     sister: Vec<u64>,
+    /// Cell-cycle duration `T ~ U(cycle_min, cycle_max)` (h), drawn once per epithelial cell at birth.
+    cycle: Vec<f64>,
+    /// Time spent cycling (h): advances only while the cell is `Proliferative`; division at `cycle`.
+    progress: Vec<f64>,
     rng: ChaCha8Rng,
+}
+
+/// A cell-cycle duration `T ~ U(cycle_min, cycle_max)` (the bounds may coincide).
+pub fn draw_cycle(rng: &mut ChaCha8Rng, p: &Params) -> f64 {
+    if p.cycle_max > p.cycle_min {
+        rng.random_range(p.cycle_min..p.cycle_max)
+    } else {
+        p.cycle_min
+    }
+}
+
+/// A new node made by a division: where it goes and what it inherits.
+#[derive(Clone, Copy, Debug)]
+pub struct Daughter {
+    pub pos: Vec3,
+    pub state: CellState,
+    pub cycle: f64,
 }
 
 /// Checks that every coordinate is finite and that `(x, y)` lies in the box; names `arg`, the node and the value.
@@ -137,6 +160,16 @@ impl Tissue {
         }
         check_positions(&pos, &bbox, "xyz", true)?;
         let n = pos.len() as u64;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        // Epithelial cells draw their cycle duration, and a uniform initial position in it, in node order.
+        let mut cycle = vec![0.0; n as usize];
+        let mut progress = vec![0.0; n as usize];
+        for i in 0..n as usize {
+            if kind[i] == Kind::Epithelial {
+                cycle[i] = draw_cycle(&mut rng, &params);
+                progress[i] = rng.random_range(0.0..1.0) * cycle[i];
+            }
+        }
         Ok(Tissue {
             params,
             bbox,
@@ -145,11 +178,15 @@ impl Tissue {
             kind,
             id: (0..n).collect(),
             next_id: n,
+            steps: 0,
             state: vec![CellState::Differentiated; n as usize],
-            age: vec![0.0; n as usize],
+            // Initial ages: the time already spent in the current cycle.
+            age: progress.clone(),
             apoptosis_start: vec![0.0; n as usize],
             sister: vec![NO_SISTER; n as usize],
-            rng: ChaCha8Rng::seed_from_u64(seed),
+            cycle,
+            progress,
+            rng,
         })
     }
 
@@ -208,6 +245,85 @@ impl Tissue {
                 .iter()
                 .zip(&self.age)
                 .any(|(&s, &a)| s != NO_SISTER && a < grow)
+    }
+    /// Cell-cycle durations (h).
+    pub fn cycles(&self) -> &[f64] {
+        &self.cycle
+    }
+    /// Time spent cycling (h).
+    pub fn progress(&self) -> &[f64] {
+        &self.progress
+    }
+    /// Positions, mutable, for the integrator (which keeps them finite).
+    pub(crate) fn positions_mut(&mut self) -> &mut [Vec3] {
+        &mut self.pos
+    }
+    /// Sets the state of node `i`; entering `Apoptotic` records the onset time.
+    pub fn set_state(&mut self, i: usize, s: CellState) {
+        if s == CellState::Apoptotic && self.state[i] != CellState::Apoptotic {
+            self.apoptosis_start[i] = self.time;
+        }
+        self.state[i] = s;
+    }
+    /// Advances time by `dt`: every age grows, the cycle of proliferative cells advances.
+    pub(crate) fn advance(&mut self, dt: f64, steps: u64) {
+        for a in self.age.iter_mut() {
+            *a += dt;
+        }
+        for (p, s) in self.progress.iter_mut().zip(&self.state) {
+            if *s == CellState::Proliferative {
+                *p += dt;
+            }
+        }
+        self.steps += steps;
+        // Time as (steps taken) * dt, so that it never accumulates rounding and events stay on the grid.
+        self.time = self.steps as f64 * dt;
+    }
+    /// Steps taken since creation.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+    /// Removes the nodes with `remove[i]`, keeping the order of the rest.
+    pub(crate) fn remove_nodes(&mut self, remove: &[bool]) {
+        fn retain<T>(v: &mut Vec<T>, remove: &[bool]) {
+            let mut k = 0;
+            v.retain(|_| {
+                k += 1;
+                !remove[k - 1]
+            });
+        }
+        retain(&mut self.pos, remove);
+        retain(&mut self.kind, remove);
+        retain(&mut self.id, remove);
+        retain(&mut self.state, remove);
+        retain(&mut self.age, remove);
+        retain(&mut self.apoptosis_start, remove);
+        retain(&mut self.sister, remove);
+        retain(&mut self.cycle, remove);
+        retain(&mut self.progress, remove);
+    }
+    /// Replaces epithelial cell `parent` by two sisters: `a` takes its index, `b` is appended. Both get new
+    /// ids, age 0 and no cycle progress.
+    pub(crate) fn divide(&mut self, parent: usize, a: Daughter, b: Daughter) {
+        let (ia, ib) = (self.next_id, self.next_id + 1);
+        self.next_id += 2;
+        let kind = self.kind[parent];
+        self.pos[parent] = a.pos;
+        self.id[parent] = ia;
+        self.state[parent] = a.state;
+        self.age[parent] = 0.0;
+        self.sister[parent] = ib;
+        self.cycle[parent] = a.cycle;
+        self.progress[parent] = 0.0;
+        self.pos.push(b.pos);
+        self.kind.push(kind);
+        self.id.push(ib);
+        self.state.push(b.state);
+        self.age.push(0.0);
+        self.apoptosis_start.push(0.0);
+        self.sister.push(ia);
+        self.cycle.push(b.cycle);
+        self.progress.push(0.0);
     }
     /// The next id a new node will receive.
     pub fn next_id(&self) -> u64 {

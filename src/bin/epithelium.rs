@@ -1,6 +1,7 @@
-//! The command-line program. At this stage: build a lattice tissue and write it as VTK.
+//! The command-line program.
 //!
 //! ```text
+//! epithelium run SCENE.toml --out DIR [--realisations N] [--seed S] [--duration H] [--threads T] [--no-frames]
 //! epithelium lattice --size NX,NY,NZ,NG [--perturb A] [--seed S] --out FILE.vtu
 //! ```
 
@@ -8,72 +9,101 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use epithelium::io::vtk::{write_vtu, PointData};
+use epithelium::scene::file::Scene;
+use epithelium::scene::run::{run_scene, RunConfig};
 use epithelium::{new_lattice, LatticeSize, Params};
 
-const USAGE: &str =
-    "usage: epithelium lattice --size NX,NY,NZ,NG [--perturb A] [--seed S] --out FILE.vtu";
+const USAGE: &str = "usage:
+  epithelium run SCENE.toml --out DIR [--realisations N] [--seed S] [--duration H] [--threads T] [--no-frames]
+  epithelium lattice --size NX,NY,NZ,NG [--perturb A] [--seed S] --out FILE.vtu";
 
-fn parse_args(args: &[String]) -> Result<(LatticeSize, f64, u64, PathBuf), String> {
-    let mut size = None;
-    let mut perturb = 0.0;
-    let mut seed = 1u64;
-    let mut out = None;
-    let mut it = args.iter();
-    match it.next().map(String::as_str) {
-        Some("lattice") => {}
-        Some(other) => return Err(format!("unknown command `{other}`\n{USAGE}")),
-        None => return Err(USAGE.into()),
-    }
-    while let Some(flag) = it.next() {
-        let mut value = || {
-            it.next()
-                .ok_or_else(|| format!("`{flag}` needs a value\n{USAGE}"))
-        };
-        match flag.as_str() {
-            "--size" => {
-                let v = value()?;
-                let parts: Vec<u32> = v
-                    .split(',')
-                    .map(|s| s.trim().parse::<u32>())
-                    .collect::<Result<_, _>>()
-                    .map_err(|_| {
-                        format!("`--size` = `{v}`: expected four non-negative integers NX,NY,NZ,NG")
-                    })?;
-                if parts.len() != 4 {
-                    return Err(format!(
-                        "`--size` = `{v}`: expected four integers NX,NY,NZ,NG"
-                    ));
-                }
-                size = Some(LatticeSize {
-                    nx: parts[0],
-                    ny: parts[1],
-                    nz: parts[2],
-                    ng: parts[3],
-                });
-            }
-            "--perturb" => {
-                let v = value()?;
-                perturb = v
-                    .parse()
-                    .map_err(|_| format!("`--perturb` = `{v}` is not a number"))?;
-            }
-            "--seed" => {
-                let v = value()?;
-                seed = v
-                    .parse()
-                    .map_err(|_| format!("`--seed` = `{v}` is not a non-negative integer"))?;
-            }
-            "--out" => out = Some(PathBuf::from(value()?)),
-            other => return Err(format!("unknown option `{other}`\n{USAGE}")),
-        }
-    }
-    let size = size.ok_or_else(|| format!("`--size` is required\n{USAGE}"))?;
-    let out = out.ok_or_else(|| format!("`--out` is required\n{USAGE}"))?;
-    Ok((size, perturb, seed, out))
+/// Flags of a command: `--name value` pairs and bare switches.
+struct Flags {
+    pairs: Vec<(String, String)>,
+    switches: Vec<String>,
+    positional: Vec<String>,
 }
 
-fn run(args: &[String]) -> Result<String, String> {
-    let (size, perturb, seed, out) = parse_args(args)?;
+fn parse_flags(args: &[String], switches: &[&str]) -> Result<Flags, String> {
+    let mut f = Flags {
+        pairs: Vec::new(),
+        switches: Vec::new(),
+        positional: Vec::new(),
+    };
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        if switches.contains(&a.as_str()) {
+            f.switches.push(a.clone());
+        } else if a.starts_with("--") {
+            let v = it
+                .next()
+                .ok_or_else(|| format!("`{a}` needs a value\n{USAGE}"))?;
+            f.pairs.push((a.clone(), v.clone()));
+        } else {
+            f.positional.push(a.clone());
+        }
+    }
+    Ok(f)
+}
+
+impl Flags {
+    fn get(&self, name: &str) -> Option<&str> {
+        self.pairs
+            .iter()
+            .rev()
+            .find(|(k, _)| k == name)
+            .map(|(_, v)| v.as_str())
+    }
+    fn parse<T: std::str::FromStr>(&self, name: &str, what: &str) -> Result<Option<T>, String> {
+        self.get(name)
+            .map(|v| {
+                v.parse::<T>()
+                    .map_err(|_| format!("`{name}` = `{v}` is not {what}"))
+            })
+            .transpose()
+    }
+    fn check_known(&self, known: &[&str]) -> Result<(), String> {
+        match self
+            .pairs
+            .iter()
+            .find(|(k, _)| !known.contains(&k.as_str()))
+        {
+            Some((k, _)) => Err(format!("unknown option `{k}`\n{USAGE}")),
+            None => Ok(()),
+        }
+    }
+}
+
+fn cmd_lattice(args: &[String]) -> Result<String, String> {
+    let f = parse_flags(args, &[])?;
+    f.check_known(&["--size", "--perturb", "--seed", "--out"])?;
+    let v = f
+        .get("--size")
+        .ok_or_else(|| format!("`--size` is required\n{USAGE}"))?;
+    let parts: Vec<u32> = v
+        .split(',')
+        .map(|s| s.trim().parse::<u32>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| {
+            format!("`--size` = `{v}`: expected four non-negative integers NX,NY,NZ,NG")
+        })?;
+    if parts.len() != 4 {
+        return Err(format!(
+            "`--size` = `{v}`: expected four integers NX,NY,NZ,NG"
+        ));
+    }
+    let size = LatticeSize {
+        nx: parts[0],
+        ny: parts[1],
+        nz: parts[2],
+        ng: parts[3],
+    };
+    let perturb: f64 = f.parse("--perturb", "a number")?.unwrap_or(0.0);
+    let seed: u64 = f.parse("--seed", "a non-negative integer")?.unwrap_or(1);
+    let out = PathBuf::from(
+        f.get("--out")
+            .ok_or_else(|| format!("`--out` is required\n{USAGE}"))?,
+    );
     let t = new_lattice(size, [perturb; 3], Params::default(), seed).map_err(|e| e.to_string())?;
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
@@ -98,9 +128,79 @@ fn run(args: &[String]) -> Result<String, String> {
     ))
 }
 
+fn cmd_run(args: &[String]) -> Result<String, String> {
+    let f = parse_flags(args, &["--no-frames"])?;
+    f.check_known(&[
+        "--out",
+        "--realisations",
+        "--seed",
+        "--duration",
+        "--threads",
+    ])?;
+    let [scene_path] = f.positional.as_slice() else {
+        return Err(format!("`run` takes one scene file\n{USAGE}"));
+    };
+    let scene = Scene::load(std::path::Path::new(scene_path)).map_err(|e| e.to_string())?;
+    let out = PathBuf::from(
+        f.get("--out")
+            .ok_or_else(|| format!("`--out` is required\n{USAGE}"))?,
+    );
+    let threads = f
+        .parse::<usize>("--threads", "a positive integer")?
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let cfg = RunConfig {
+        out: out.clone(),
+        realisations: f.parse("--realisations", "a positive integer")?,
+        seed: f.parse("--seed", "a non-negative integer")?,
+        duration: f.parse("--duration", "a number of hours")?,
+        frames: !f.switches.iter().any(|s| s == "--no-frames"),
+        progress: true,
+        threads,
+    };
+    std::fs::create_dir_all(&out).map_err(|e| format!("cannot create `{}`: {e}", out.display()))?;
+    let start = std::time::Instant::now();
+    eprintln!(
+        "epithelium: running scene `{}` ({}) into {}",
+        scene.name,
+        scene_path,
+        out.display()
+    );
+    let res = run_scene(&scene, &cfg).map_err(|e| e.to_string())?;
+    let mut msg = format!(
+        "ran {} realisations of `{}` in {:.1} s; wrote {}/summary.csv and per-realisation CSV",
+        res.realisations.len(),
+        scene.name,
+        start.elapsed().as_secs_f64(),
+        out.display()
+    );
+    for v in &scene.variants {
+        let rs = res.of(&v.name);
+        let first: f64 = rs.iter().map(|r| r.samples[0].mean_abs_g).sum::<f64>() / rs.len() as f64;
+        let last: f64 = rs
+            .iter()
+            .map(|r| r.samples.last().map_or(f64::NAN, |s| s.mean_abs_g))
+            .sum::<f64>()
+            / rs.len() as f64;
+        msg.push_str(&format!(
+            "\n  {}: mean |G| {first:.4e} at t = 0, {last:.4e} at the end",
+            v.name
+        ));
+    }
+    Ok(msg)
+}
+
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    match run(&args) {
+    let result = match args.first().map(String::as_str) {
+        Some("run") => cmd_run(&args[1..]),
+        Some("lattice") => cmd_lattice(&args[1..]),
+        Some("--help") | Some("-h") | None => {
+            println!("{USAGE}");
+            return ExitCode::SUCCESS;
+        }
+        Some(other) => Err(format!("unknown command `{other}`\n{USAGE}")),
+    };
+    match result {
         Ok(msg) => {
             println!("{msg}");
             ExitCode::SUCCESS

@@ -10,15 +10,17 @@
 #![allow(non_camel_case_types, clippy::missing_safety_doc)]
 
 use std::cell::RefCell;
-use std::ffi::{c_char, CStr, CString};
+use std::ffi::{c_char, c_void, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::OnceLock;
 
 use crate::error::{Error, Result};
 use crate::geometry::{PeriodicBox, Vec3};
-use crate::model::Model;
+use crate::lifecycle::Proliferation;
+use crate::model::{Model, StepOptions};
 use crate::params::{Params, DEFAULT_PARAMS};
 use crate::scene::lattice::{new_lattice, LatticeSize};
+use crate::tissue::CellState;
 use crate::tissue::{Kind, Tissue};
 
 /// Version of this C ABI; raised whenever a published signature or struct layout changes.
@@ -52,6 +54,42 @@ pub const EPI_GHOST: i32 = 0;
 pub const EPI_STROMAL: i32 = 1;
 /// Node kind: epithelial cell.
 pub const EPI_EPITHELIAL: i32 = 2;
+
+/// Cell state: cycling.
+pub const EPI_PROLIFERATIVE: i32 = 0;
+/// Cell state: not cycling.
+pub const EPI_DIFFERENTIATED: i32 = 1;
+/// Cell state: dying (removed `apoptosis_duration` after onset).
+pub const EPI_APOPTOTIC: i32 = 2;
+
+/// Counts of events since the tissue was created.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default)]
+pub struct epi_events {
+    pub divisions: u64,
+    /// Cells that entered apoptosis (renewal and density-dependent death).
+    pub apoptosis_onsets: u64,
+    /// Apoptotic cells removed at the end of apoptosis.
+    pub apoptotic_removals: u64,
+    pub anoikis_removals: u64,
+    /// Full rebuilds of the connectivity.
+    pub rebuilds: u64,
+}
+
+/// A user force. Called once per force evaluation with the current positions (`xyz`, 3n doubles), kinds
+/// and time; writes 3n doubles into `fxyz` (zeroed before the call), which are added to the model forces.
+/// A non-zero return aborts the step with `EPI_ERR_CALLBACK` and the tissue stays as before the step. The
+/// callback must not unwind (C++: catch everything and return non-zero).
+pub type epi_force_fn = Option<
+    unsafe extern "C" fn(
+        user: *mut c_void,
+        n: usize,
+        xyz: *const f64,
+        kinds: *const i32,
+        t: f64,
+        fxyz: *mut f64,
+    ) -> i32,
+>;
 
 /// Opaque handle to a tissue. Create with `epi_tissue_new_lattice` or `epi_tissue_new`, release with
 /// `epi_tissue_free`. One tissue must not be used from two threads at once; different tissues may.
@@ -671,4 +709,245 @@ mod tests {
             epi_tissue_free(t);
         }
     }
+}
+
+// ---- stepping, user forces, scene switches ------------------------------------------------------------
+
+/// Advances `nsteps` steps of forward Euler (`dt` of the parameters), events included, in the order of
+/// MODEL.md: removals, divisions, connectivity update, forces (model + user), move, wrap and pins, time.
+/// If a step fails (`EPI_ERR_CALLBACK`, `EPI_ERR_NUMERICAL`, `EPI_ERR_GEOMETRY`) that step is undone; the
+/// steps before it in this call are kept (`epi_tissue_time` tells how far it got).
+#[no_mangle]
+pub unsafe extern "C" fn epi_tissue_step(t: *mut epi_tissue, nsteps: u64) -> epi_status {
+    boundary("epi_tissue_step", || model_mut(t)?.step(nsteps))
+}
+
+/// The C callback and its user pointer, owned by the tissue. The pointer is the caller's; it is only handed
+/// back to the callback, on the thread that steps the tissue.
+struct CForce {
+    f: unsafe extern "C" fn(*mut c_void, usize, *const f64, *const i32, f64, *mut f64) -> i32,
+    user: *mut c_void,
+    kinds: Vec<i32>,
+}
+
+impl CForce {
+    fn call(
+        &mut self,
+        pos: &[Vec3],
+        kinds: &[Kind],
+        time: f64,
+        out: &mut [Vec3],
+    ) -> std::result::Result<(), String> {
+        self.kinds.clear();
+        self.kinds.extend(kinds.iter().map(|&k| k as i32));
+        // SAFETY: the pointers are valid for 3n doubles / n ints for the duration of the call.
+        let rc = unsafe {
+            (self.f)(
+                self.user,
+                pos.len(),
+                pos.as_flattened().as_ptr(),
+                self.kinds.as_ptr(),
+                time,
+                out.as_flattened_mut().as_mut_ptr(),
+            )
+        };
+        if rc == 0 {
+            Ok(())
+        } else {
+            Err(format!("the callback returned {rc}"))
+        }
+    }
+}
+
+// SAFETY: the tissue is used from one thread at a time (documented); `user` is never dereferenced here.
+unsafe impl Send for CForce {}
+
+/// Registers a user force; `*id` receives its id for `epi_tissue_remove_force`.
+#[no_mangle]
+pub unsafe extern "C" fn epi_tissue_add_force(
+    t: *mut epi_tissue,
+    f: epi_force_fn,
+    user: *mut c_void,
+    id: *mut u32,
+) -> epi_status {
+    boundary("epi_tissue_add_force", || {
+        let m = model_mut(t)?;
+        let f = f.ok_or(Error::Null("f"))?;
+        let id = out_ref(id, "id")?;
+        let mut c = CForce {
+            f,
+            user,
+            kinds: Vec::new(),
+        };
+        *id = m.add_force(Box::new(
+            move |pos: &[Vec3], kinds: &[Kind], time: f64, out: &mut [Vec3]| {
+                c.call(pos, kinds, time, out)
+            },
+        ));
+        Ok(())
+    })
+}
+
+/// Removes the user force `id`.
+#[no_mangle]
+pub unsafe extern "C" fn epi_tissue_remove_force(t: *mut epi_tissue, id: u32) -> epi_status {
+    boundary("epi_tissue_remove_force", || model_mut(t)?.remove_force(id))
+}
+
+const OPTION_NAMES: &str = "proliferation (0 off, 1 all, 2 by_region), renewal, anoikis, density_death, z_anchor, pin (0/1: pin epithelial z at the current mean epithelial height), pin_height";
+
+fn flag(name: &str, v: f64) -> Result<bool> {
+    if v == 0.0 {
+        Ok(false)
+    } else if v == 1.0 {
+        Ok(true)
+    } else {
+        Err(Error::invalid(format!(
+            "option `{name}` = {v} must be 0 or 1"
+        )))
+    }
+}
+
+/// Switches a rule of the scene on or off. Names: "proliferation" (0 off, 1 all epithelial cells,
+/// 2 by region), "renewal", "anoikis", "density_death", "z_anchor" (0/1), "pin" (1: fixed geometry, epithelial
+/// z pinned at the current mean epithelial height; 0: off), "pin_height" (pin at this z). Everything is off
+/// by default, and what is off costs nothing.
+#[no_mangle]
+pub unsafe extern "C" fn epi_tissue_set_option(
+    t: *mut epi_tissue,
+    name: *const c_char,
+    value: f64,
+) -> epi_status {
+    boundary("epi_tissue_set_option", || {
+        let m = model_mut(t)?;
+        let name = c_str(name, "name")?;
+        if !value.is_finite() {
+            return Err(Error::invalid(format!(
+                "option `{name}` = {value} is not finite"
+            )));
+        }
+        let mut o: StepOptions = *m.options();
+        match name {
+            "proliferation" => {
+                o.turnover.proliferation = match value {
+                    v if v == 0.0 => Proliferation::Off,
+                    v if v == 1.0 => Proliferation::All,
+                    v if v == 2.0 => Proliferation::ByRegion,
+                    v => {
+                        return Err(Error::invalid(format!(
+                            "option `proliferation` = {v} must be 0, 1 or 2"
+                        )))
+                    }
+                }
+            }
+            "renewal" => o.turnover.renewal = flag(name, value)?,
+            "anoikis" => o.turnover.anoikis = flag(name, value)?,
+            "density_death" => o.turnover.density_death = flag(name, value)?,
+            "z_anchor" => o.z_anchor = flag(name, value)?,
+            "pin" => {
+                o.pin_height = if flag(name, value)? {
+                    m.mean_epithelial_height()
+                } else {
+                    None
+                }
+            }
+            "pin_height" => o.pin_height = Some(value),
+            _ => {
+                return Err(Error::invalid(format!(
+                    "unknown option name `{name}` (known: {OPTION_NAMES})"
+                )))
+            }
+        }
+        m.set_options(o)
+    })
+}
+
+/// Reads an option (names as `epi_tissue_set_option`; "pin" is 1 when pinned, "pin_height" NaN when not).
+#[no_mangle]
+pub unsafe extern "C" fn epi_tissue_get_option(
+    t: *const epi_tissue,
+    name: *const c_char,
+    value: *mut f64,
+) -> epi_status {
+    boundary("epi_tissue_get_option", || {
+        let m = model_ref(t)?;
+        let name = c_str(name, "name")?;
+        let out = out_ref(value, "value")?;
+        let o = m.options();
+        let b = |x: bool| if x { 1.0 } else { 0.0 };
+        *out = match name {
+            "proliferation" => match o.turnover.proliferation {
+                Proliferation::Off => 0.0,
+                Proliferation::All => 1.0,
+                Proliferation::ByRegion => 2.0,
+            },
+            "renewal" => b(o.turnover.renewal),
+            "anoikis" => b(o.turnover.anoikis),
+            "density_death" => b(o.turnover.density_death),
+            "z_anchor" => b(o.z_anchor),
+            "pin" => b(o.pin_height.is_some()),
+            "pin_height" => o.pin_height.unwrap_or(f64::NAN),
+            _ => {
+                return Err(Error::invalid(format!(
+                    "unknown option name `{name}` (known: {OPTION_NAMES})"
+                )))
+            }
+        };
+        Ok(())
+    })
+}
+
+/// Copies the cell states (EPI_PROLIFERATIVE, EPI_DIFFERENTIATED, EPI_APOPTOTIC) into `states` (len >= n).
+#[no_mangle]
+pub unsafe extern "C" fn epi_tissue_states(
+    t: *const epi_tissue,
+    states: *mut i32,
+    len: usize,
+) -> epi_status {
+    boundary("epi_tissue_states", || {
+        let t = tissue_ref(t)?;
+        let out = out_slice(states, len, t.len(), "states")?;
+        for (o, s) in out.iter_mut().zip(t.states()) {
+            *o = match s {
+                CellState::Proliferative => EPI_PROLIFERATIVE,
+                CellState::Differentiated => EPI_DIFFERENTIATED,
+                CellState::Apoptotic => EPI_APOPTOTIC,
+            };
+        }
+        Ok(())
+    })
+}
+
+/// Copies the ages since birth (h) into `ages` (len >= n).
+#[no_mangle]
+pub unsafe extern "C" fn epi_tissue_ages(
+    t: *const epi_tissue,
+    ages: *mut f64,
+    len: usize,
+) -> epi_status {
+    boundary("epi_tissue_ages", || {
+        let t = tissue_ref(t)?;
+        out_slice(ages, len, t.len(), "ages")?.copy_from_slice(t.ages());
+        Ok(())
+    })
+}
+
+/// The event counts since creation.
+#[no_mangle]
+pub unsafe extern "C" fn epi_tissue_events(
+    t: *const epi_tissue,
+    out: *mut epi_events,
+) -> epi_status {
+    boundary("epi_tissue_events", || {
+        let m = model_ref(t)?;
+        let e = m.events();
+        *out_ref(out, "out")? = epi_events {
+            divisions: e.divisions,
+            apoptosis_onsets: e.apoptosis_onsets,
+            apoptotic_removals: e.apoptotic_removals,
+            anoikis_removals: e.anoikis_removals,
+            rebuilds: e.rebuilds,
+        };
+        Ok(())
+    })
 }

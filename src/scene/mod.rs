@@ -1,3 +1,5 @@
-//! Scenes: configured tissues. For now, the `[Nx, Ny, Nz, Ng]` lattice of MODEL.md.
+//! Scenes: configured tissues. The `[Nx, Ny, Nz, Ng]` lattice of MODEL.md, scene files, and running them.
 
+pub mod file;
 pub mod lattice;
+pub mod run;

@@ -1,0 +1,419 @@
+//! Time stepping: one step is the pipeline of MODEL.md, in the published runs' order —
+//! removals (killers, anoikis), divisions, connectivity update, forces, move, boundary conditions (wrap,
+//! pins), `t += dt`.
+//!
+//! Forward Euler: `r <- r + (dt / nu) F`, with `F` the model forces plus every user force. A step that fails
+//! (a user callback returns non-zero, a force is not finite, the connectivity cannot be rebuilt) is undone:
+//! the tissue is exactly as it was before that step. Only what the scene switched on runs.
+
+use rand::Rng;
+
+use crate::error::{Error, Result};
+use crate::geometry::Vec3;
+use crate::lifecycle::{daughter_positions, division_plane, region, Proliferation, Region};
+use crate::model::Model;
+use crate::tissue::{draw_cycle, CellState, Daughter, Kind};
+
+/// Counts of events since creation.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct EventCounts {
+    pub divisions: u64,
+    /// Cells that entered apoptosis (renewal and density-dependent death).
+    pub apoptosis_onsets: u64,
+    /// Apoptotic cells removed at the end of apoptosis.
+    pub apoptotic_removals: u64,
+    pub anoikis_removals: u64,
+    /// Full connectivity rebuilds (after topology changes, or when a move broke the Delaunay property).
+    pub rebuilds: u64,
+}
+
+/// What the event stage of one step decided, on the indices at the start of the step.
+#[derive(Default)]
+struct Plan {
+    remove: Vec<bool>,
+    anoikis: u64,
+    apoptotic_removals: u64,
+    onsets: Vec<usize>,
+    divisions: Vec<(usize, Daughter, Daughter)>,
+}
+
+impl Model {
+    /// Advances `nsteps` steps. On failure the failing step is undone (earlier steps of this call stay);
+    /// the error says which step failed.
+    pub fn step(&mut self, nsteps: u64) -> Result<()> {
+        for k in 0..nsteps {
+            self.step_once().map_err(|e| match e {
+                Error::Callback(m) => Error::Callback(format!("step {} of {nsteps}: {m}", k + 1)),
+                Error::Numerical(m) => Error::Numerical(format!("step {} of {nsteps}: {m}", k + 1)),
+                other => other,
+            })?;
+        }
+        Ok(())
+    }
+
+    fn step_once(&mut self) -> Result<()> {
+        // Events: decide on the current indices; keep a snapshot only when something will change.
+        let snapshot = if self.options.turnover.any() {
+            self.update_region_states();
+            let plan = self.plan_events()?;
+            if plan.remove.iter().any(|&r| r)
+                || !plan.divisions.is_empty()
+                || !plan.onsets.is_empty()
+            {
+                let snap = (
+                    self.tissue.clone(),
+                    self.conn.clone(),
+                    self.events,
+                    self.conn_stale,
+                );
+                self.apply_events(plan)?;
+                Some(snap)
+            } else {
+                None
+            }
+        } else {
+            None
+        };
+        let result = self.move_nodes();
+        if let (Err(_), Some((t, c, e, stale))) = (&result, snapshot) {
+            self.tissue = t;
+            self.conn = c;
+            self.events = e;
+            self.conn_stale = stale;
+        }
+        result
+    }
+
+    /// Connectivity update, forces, move, boundary conditions, time. Changes nothing unless it succeeds.
+    fn move_nodes(&mut self) -> Result<()> {
+        if self.conn_stale || !self.conn.is_delaunay(self.tissue.positions()) {
+            self.rebuild()?;
+        }
+        let n = self.tissue.len();
+        let mut f = std::mem::take(&mut self.force_buf);
+        f.resize(n, [0.0; 3]);
+        let r = self.total_forces(&mut f);
+        let r = r.and_then(|_| self.advance_positions(&f));
+        self.force_buf = f;
+        r
+    }
+
+    /// Model forces plus user forces into `f`.
+    pub(crate) fn total_forces(&mut self, f: &mut [Vec3]) -> Result<()> {
+        self.forces(f)?;
+        if self.user.is_empty() {
+            return Ok(());
+        }
+        let n = f.len();
+        let mut buf = std::mem::take(&mut self.user_buf);
+        buf.resize(n, [0.0; 3]);
+        let time = self.tissue.time();
+        let mut result = Ok(());
+        for (id, force) in self.user.iter_mut() {
+            buf.iter_mut().for_each(|v| *v = [0.0; 3]);
+            if let Err(m) = force(self.tissue.positions(), self.tissue.kinds(), time, &mut buf) {
+                result = Err(Error::Callback(format!("user force {id} failed: {m}")));
+                break;
+            }
+            if let Some(i) = buf.iter().position(|v| !v.iter().all(|x| x.is_finite())) {
+                result = Err(Error::Numerical(format!(
+                    "user force {id} gave a non-finite force on node {i}"
+                )));
+                break;
+            }
+            for (a, b) in f.iter_mut().zip(&buf) {
+                for d in 0..3 {
+                    a[d] += b[d];
+                }
+            }
+        }
+        self.user_buf = buf;
+        result
+    }
+
+    /// `r <- r + (dt/nu) F` (with the z anchor and pins), then wrap and advance time.
+    fn advance_positions(&mut self, f: &[Vec3]) -> Result<()> {
+        let p = *self.tissue.params();
+        let h = p.dt / p.nu;
+        let kinds = self.tissue.kinds();
+        let anchor = if self.options.z_anchor {
+            let (sum, count) = f
+                .iter()
+                .zip(kinds)
+                .filter(|(_, k)| k.is_cell())
+                .fold((0.0, 0usize), |(s, c), (v, _)| (s + v[2], c + 1));
+            if count > 0 {
+                sum / count as f64
+            } else {
+                0.0
+            }
+        } else {
+            0.0
+        };
+        let mut next = std::mem::take(&mut self.pos_buf);
+        next.clear();
+        next.extend(
+            self.tissue
+                .positions()
+                .iter()
+                .zip(f)
+                .map(|(r, v)| [r[0] + h * v[0], r[1] + h * v[1], r[2] + h * (v[2] - anchor)]),
+        );
+        if let Some(z) = self.options.pin_height {
+            for (r, k) in next.iter_mut().zip(kinds) {
+                if *k == Kind::Epithelial {
+                    r[2] = z;
+                }
+            }
+        }
+        if let Some(i) = next.iter().position(|r| !r.iter().all(|x| x.is_finite())) {
+            self.pos_buf = next;
+            return Err(Error::Numerical(format!(
+                "the new position of node {i} is not finite"
+            )));
+        }
+        let bx = self.tissue.periodic_box();
+        let mut wrapped_any = false;
+        let shifts: Vec<_> = next
+            .iter_mut()
+            .map(|r| {
+                let (w, s) = bx.wrap(*r);
+                *r = w;
+                wrapped_any |= s != [0, 0];
+                s
+            })
+            .collect();
+        self.tissue.positions_mut().copy_from_slice(&next);
+        self.pos_buf = next;
+        if wrapped_any {
+            self.conn.apply_wraps(&shifts);
+        }
+        self.tissue.advance(p.dt, 1);
+        Ok(())
+    }
+
+    /// Migration scene: epithelial cells in the proliferative region cycle, the others pause.
+    fn update_region_states(&mut self) {
+        if self.options.turnover.proliferation == Proliferation::Off {
+            return;
+        }
+        let p = *self.tissue.params();
+        let x_c = self.tissue.periodic_box().lx / 2.0;
+        for i in 0..self.tissue.len() {
+            if self.tissue.kinds()[i] != Kind::Epithelial
+                || self.tissue.states()[i] == CellState::Apoptotic
+            {
+                continue;
+            }
+            let s = match self.options.turnover.proliferation {
+                Proliferation::All => CellState::Proliferative,
+                _ => match region(
+                    self.tissue.positions()[i][0],
+                    x_c,
+                    p.proliferative_half_width,
+                    p.migratory_half_width,
+                ) {
+                    Region::Proliferative => CellState::Proliferative,
+                    _ => CellState::Differentiated,
+                },
+            };
+            if self.tissue.states()[i] != s {
+                self.tissue.set_state(i, s);
+            }
+        }
+    }
+
+    /// Decides this step's removals, apoptosis onsets and divisions on the current indices.
+    fn plan_events(&mut self) -> Result<Plan> {
+        let t = &self.tissue;
+        let n = t.len();
+        let p = *t.params();
+        let turnover = self.options.turnover;
+        let mut plan = Plan {
+            remove: vec![false; n],
+            ..Plan::default()
+        };
+        let time = t.time();
+        // Apoptotic cells at the end of apoptosis.
+        for i in 0..n {
+            if t.states()[i] == CellState::Apoptotic
+                && time - t.apoptosis_start()[i] >= p.apoptosis_duration - 1e-9 * p.dt
+            {
+                plan.remove[i] = true;
+                plan.apoptotic_removals += 1;
+            }
+        }
+        let bx = t.periodic_box();
+        let near = |e: &crate::geometry::PeriodicEdge| {
+            let a = t.positions()[e.i as usize];
+            let b = bx.image(t.positions()[e.j as usize], e.shift);
+            let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+            (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() < p.cutoff
+        };
+        if turnover.anoikis {
+            let mut anchored = vec![false; n];
+            for e in self.conn.edges() {
+                let (i, j) = (e.i as usize, e.j as usize);
+                let (ki, kj) = (t.kinds()[i], t.kinds()[j]);
+                if (ki == Kind::Stromal || kj == Kind::Stromal) && near(e) {
+                    anchored[i] = true;
+                    anchored[j] = true;
+                }
+            }
+            for i in 0..n {
+                if t.kinds()[i] == Kind::Epithelial && !anchored[i] && !plan.remove[i] {
+                    plan.remove[i] = true;
+                    plan.anoikis += 1;
+                }
+            }
+        }
+        if turnover.density_death {
+            let (mut g, mut area) = (vec![0.0; n], vec![0.0; n]);
+            self.curvature(&mut g, &mut area)?;
+            let t = &self.tissue;
+            let mut apoptotic_neighbour = vec![false; n];
+            for e in self.conn.edges() {
+                let (i, j) = (e.i as usize, e.j as usize);
+                if t.states()[j] == CellState::Apoptotic {
+                    apoptotic_neighbour[i] = true;
+                }
+                if t.states()[i] == CellState::Apoptotic {
+                    apoptotic_neighbour[j] = true;
+                }
+            }
+            let x_c = bx.lx / 2.0;
+            for i in 0..n {
+                if t.kinds()[i] == Kind::Epithelial
+                    && t.states()[i] != CellState::Apoptotic
+                    && !plan.remove[i]
+                    && t.ages()[i] > p.min_death_age
+                    && area[i] > 0.0
+                    && area[i] < p.critical_area
+                    && !apoptotic_neighbour[i]
+                    && region(
+                        t.positions()[i][0],
+                        x_c,
+                        p.proliferative_half_width,
+                        p.migratory_half_width,
+                    ) == Region::Death
+                {
+                    plan.onsets.push(i);
+                }
+            }
+        }
+        // Divisions, in index order; each draws its angle and its daughters' cycles, then the renewal victim.
+        let dividing: Vec<usize> = (0..n)
+            .filter(|&i| {
+                let t = &self.tissue;
+                t.kinds()[i] == Kind::Epithelial
+                    && t.states()[i] == CellState::Proliferative
+                    && !plan.remove[i]
+                    && t.progress()[i] >= t.cycles()[i]
+            })
+            .collect();
+        if dividing.is_empty() {
+            return Ok(plan);
+        }
+        let mut epithelial_nbrs: Vec<Vec<Vec3>> = vec![Vec::new(); n];
+        {
+            let t = &self.tissue;
+            let is_div: Vec<bool> = (0..n).map(|i| dividing.binary_search(&i).is_ok()).collect();
+            for e in self.conn.edges() {
+                let (i, j) = (e.i as usize, e.j as usize);
+                if t.kinds()[i] != Kind::Epithelial || t.kinds()[j] != Kind::Epithelial || i == j {
+                    continue;
+                }
+                if is_div[i] {
+                    epithelial_nbrs[i].push(bx.image(t.positions()[j], e.shift));
+                }
+                if is_div[j] {
+                    let s = [-e.shift[0], -e.shift[1]];
+                    epithelial_nbrs[j].push(bx.image(t.positions()[i], s));
+                }
+            }
+        }
+        let mut chosen = vec![false; n];
+        for &i in &dividing {
+            chosen[i] = true;
+        }
+        for &i in &plan.onsets {
+            chosen[i] = true;
+        }
+        for &i in &dividing {
+            let parent = self.tissue.positions()[i];
+            let mut pts = vec![parent];
+            pts.extend_from_slice(&epithelial_nbrs[i]);
+            let basis = division_plane(&pts);
+            let state = self.tissue.states()[i];
+            let rng = self.tissue.rng_mut();
+            let angle = rng.random_range(0.0..std::f64::consts::TAU);
+            let (a, b) = daughter_positions(parent, basis, p.division_separation, angle);
+            let ca = draw_cycle(rng, &p);
+            let cb = draw_cycle(rng, &p);
+            plan.divisions.push((
+                i,
+                Daughter {
+                    pos: a,
+                    state,
+                    cycle: ca,
+                },
+                Daughter {
+                    pos: b,
+                    state,
+                    cycle: cb,
+                },
+            ));
+            if turnover.renewal && plan.anoikis == 0 {
+                let t = &self.tissue;
+                let eligible: Vec<usize> = (0..n)
+                    .filter(|&j| {
+                        t.kinds()[j] == Kind::Epithelial
+                            && t.states()[j] != CellState::Apoptotic
+                            && !plan.remove[j]
+                            && !chosen[j]
+                            && t.ages()[j] > p.min_death_age
+                    })
+                    .collect();
+                if !eligible.is_empty() {
+                    let k = self.tissue.rng_mut().random_range(0..eligible.len());
+                    chosen[eligible[k]] = true;
+                    plan.onsets.push(eligible[k]);
+                }
+            }
+        }
+        Ok(plan)
+    }
+
+    /// Applies a plan: onsets, divisions (daughter a at the parent's index, b appended), removals; then the
+    /// connectivity is marked for rebuild.
+    fn apply_events(&mut self, plan: Plan) -> Result<()> {
+        for &i in &plan.onsets {
+            self.tissue.set_state(i, CellState::Apoptotic);
+        }
+        self.events.apoptosis_onsets += plan.onsets.len() as u64;
+        let n0 = self.tissue.len();
+        for (i, a, b) in &plan.divisions {
+            self.tissue.divide(*i, *a, *b);
+        }
+        self.events.divisions += plan.divisions.len() as u64;
+        let mut remove = plan.remove;
+        remove.resize(self.tissue.len(), false);
+        debug_assert!(remove[n0..].iter().all(|r| !r));
+        if remove.iter().any(|&r| r) {
+            self.tissue.remove_nodes(&remove);
+        }
+        self.events.apoptotic_removals += plan.apoptotic_removals;
+        self.events.anoikis_removals += plan.anoikis;
+        if !plan.divisions.is_empty() || remove.iter().any(|&r| r) {
+            self.conn_stale = true;
+        }
+        Ok(())
+    }
+
+    pub(crate) fn rebuild(&mut self) -> Result<()> {
+        self.remesh()?;
+        self.events.rebuilds += 1;
+        self.conn_stale = false;
+        Ok(())
+    }
+}

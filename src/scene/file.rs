@@ -1,0 +1,335 @@
+//! Scene files (TOML): a lattice, the model parameters, the turnover switches, the run length and outputs,
+//! and named variants that override any of them (e.g. `base` with `beta = 0` against `deformable`).
+//!
+//! Every key is named and checked: an unknown key, a wrong type or an impossible value is refused with the
+//! file, the key and the reason, before anything runs.
+//!
+//! ```toml
+//! name = "relaxation"
+//! [lattice]
+//! size = [8, 10, 2, 1]          # [Nx, Ny, Nz, Ng]
+//! perturb = [0.25, 0.25, 0.25]  # amplitude of U(-a, a) per axis
+//! [run]
+//! duration = 2.0                # h
+//! realisations = 20
+//! seed = 1                      # realisation k uses seed + k
+//! sample_every = 0.01           # h, CSV rows
+//! frame_every = 0.1             # h, VTK frames of realisation 0 (0: none)
+//! [params]                      # any epi_params name, e.g. beta = 4.0
+//! [turnover]                    # proliferation = "off" | "all" | "by_region"; renewal, anoikis, density_death
+//! [constraints]                 # z_anchor = false, pin = false (fixed geometry)
+//! [variants.deformable]         # overrides: params = {...}, turnover = {...}, constraints = {...}
+//! ```
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::Deserialize;
+
+use crate::error::{Error, Result};
+use crate::lifecycle::{Proliferation, Turnover};
+use crate::params::Params;
+use crate::scene::lattice::{check_perturbation, LatticeSize};
+
+#[derive(Debug, Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+struct RawScene {
+    name: String,
+    #[serde(default)]
+    description: String,
+    lattice: RawLattice,
+    run: RawRun,
+    #[serde(default)]
+    params: BTreeMap<String, f64>,
+    #[serde(default)]
+    turnover: RawTurnover,
+    #[serde(default)]
+    constraints: RawConstraints,
+    #[serde(default)]
+    variants: BTreeMap<String, RawVariant>,
+}
+
+#[derive(Debug, Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+struct RawLattice {
+    size: [u32; 4],
+    #[serde(default)]
+    perturb: [f64; 3],
+}
+
+#[derive(Debug, Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+struct RawRun {
+    duration: f64,
+    #[serde(default = "one")]
+    realisations: u32,
+    #[serde(default = "one_u64")]
+    seed: u64,
+    #[serde(default = "default_sample")]
+    sample_every: f64,
+    #[serde(default)]
+    frame_every: f64,
+}
+
+fn one() -> u32 {
+    1
+}
+fn one_u64() -> u64 {
+    1
+}
+fn default_sample() -> f64 {
+    0.01
+}
+
+#[derive(Debug, Deserialize, Clone, Default)]
+#[serde(deny_unknown_fields)]
+struct RawTurnover {
+    proliferation: Option<String>,
+    renewal: Option<bool>,
+    anoikis: Option<bool>,
+    density_death: Option<bool>,
+}
+
+#[derive(Debug, Deserialize, Clone, Default)]
+#[serde(deny_unknown_fields)]
+struct RawConstraints {
+    z_anchor: Option<bool>,
+    pin: Option<bool>,
+}
+
+#[derive(Debug, Deserialize, Clone, Default)]
+#[serde(deny_unknown_fields)]
+struct RawVariant {
+    #[serde(default)]
+    params: BTreeMap<String, f64>,
+    #[serde(default)]
+    turnover: RawTurnover,
+    #[serde(default)]
+    constraints: RawConstraints,
+}
+
+/// One fully resolved configuration of a scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Variant {
+    pub name: String,
+    pub params: Params,
+    pub turnover: Turnover,
+    pub z_anchor: bool,
+    /// Fixed geometry: epithelial z pinned at the initial mean epithelial height.
+    pub pin: bool,
+}
+
+/// A checked scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scene {
+    pub name: String,
+    pub description: String,
+    pub size: LatticeSize,
+    pub perturb: [f64; 3],
+    pub duration: f64,
+    pub realisations: u32,
+    pub seed: u64,
+    pub sample_every: f64,
+    pub frame_every: f64,
+    /// At least one; a scene without `[variants]` has one variant named after the scene.
+    pub variants: Vec<Variant>,
+}
+
+fn apply_params(p: &mut Params, map: &BTreeMap<String, f64>, ctx: &str) -> Result<()> {
+    for (k, v) in map {
+        p.set(k, *v)
+            .map_err(|e| Error::invalid(format!("{ctx}: key `{k}`: {e}")))?;
+    }
+    Ok(())
+}
+
+fn apply_turnover(t: &mut Turnover, raw: &RawTurnover, ctx: &str) -> Result<()> {
+    if let Some(p) = &raw.proliferation {
+        t.proliferation = match p.as_str() {
+            "off" => Proliferation::Off,
+            "all" => Proliferation::All,
+            "by_region" => Proliferation::ByRegion,
+            other => {
+                return Err(Error::invalid(format!(
+                    "{ctx}: key `proliferation` = \"{other}\": expected \"off\", \"all\" or \"by_region\""
+                )))
+            }
+        };
+    }
+    if let Some(v) = raw.renewal {
+        t.renewal = v;
+    }
+    if let Some(v) = raw.anoikis {
+        t.anoikis = v;
+    }
+    if let Some(v) = raw.density_death {
+        t.density_death = v;
+    }
+    Ok(())
+}
+
+fn positive(v: f64, key: &str, ctx: &str) -> Result<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::invalid(format!(
+            "{ctx}: key `{key}` = {v} must be finite and > 0"
+        )))
+    }
+}
+
+impl Scene {
+    /// Parses and checks scene text; `origin` (the file name) prefixes every message.
+    pub fn parse(text: &str, origin: &str) -> Result<Scene> {
+        let raw: RawScene =
+            toml::from_str(text).map_err(|e| Error::invalid(format!("{origin}: {e}")))?;
+        let ctx = origin;
+        let size = LatticeSize {
+            nx: raw.lattice.size[0],
+            ny: raw.lattice.size[1],
+            nz: raw.lattice.size[2],
+            ng: raw.lattice.size[3],
+        };
+        size.validate()
+            .map_err(|e| Error::invalid(format!("{ctx}: key `lattice.size`: {e}")))?;
+        check_perturbation(raw.lattice.perturb)
+            .map_err(|e| Error::invalid(format!("{ctx}: key `lattice.perturb`: {e}")))?;
+        positive(raw.run.duration, "run.duration", ctx)?;
+        positive(raw.run.sample_every, "run.sample_every", ctx)?;
+        if !(raw.run.frame_every.is_finite() && raw.run.frame_every >= 0.0) {
+            return Err(Error::invalid(format!(
+                "{ctx}: key `run.frame_every` = {} must be >= 0",
+                raw.run.frame_every
+            )));
+        }
+        if raw.run.realisations == 0 {
+            return Err(Error::invalid(format!(
+                "{ctx}: key `run.realisations` = 0 must be >= 1"
+            )));
+        }
+        let mut base = Params::default();
+        apply_params(&mut base, &raw.params, &format!("{ctx}: [params]"))?;
+        let mut turnover = Turnover::default();
+        apply_turnover(&mut turnover, &raw.turnover, &format!("{ctx}: [turnover]"))?;
+        let z_anchor = raw.constraints.z_anchor.unwrap_or(false);
+        let pin = raw.constraints.pin.unwrap_or(false);
+        let mut variants = Vec::new();
+        if raw.variants.is_empty() {
+            variants.push(Variant {
+                name: raw.name.clone(),
+                params: base,
+                turnover,
+                z_anchor,
+                pin,
+            });
+        }
+        for (name, v) in &raw.variants {
+            let vctx = format!("{ctx}: [variants.{name}]");
+            let mut params = base;
+            apply_params(&mut params, &v.params, &vctx)?;
+            let mut t = turnover;
+            apply_turnover(&mut t, &v.turnover, &vctx)?;
+            variants.push(Variant {
+                name: name.clone(),
+                params,
+                turnover: t,
+                z_anchor: v.constraints.z_anchor.unwrap_or(z_anchor),
+                pin: v.constraints.pin.unwrap_or(pin),
+            });
+        }
+        for v in &variants {
+            if v.params.dt > raw.run.sample_every {
+                return Err(Error::invalid(format!(
+                    "{ctx}: variant `{}`: `dt` = {} exceeds `run.sample_every` = {}",
+                    v.name, v.params.dt, raw.run.sample_every
+                )));
+            }
+        }
+        Ok(Scene {
+            name: raw.name,
+            description: raw.description,
+            size,
+            perturb: raw.lattice.perturb,
+            duration: raw.run.duration,
+            realisations: raw.run.realisations,
+            seed: raw.run.seed,
+            sample_every: raw.run.sample_every,
+            frame_every: raw.run.frame_every,
+            variants,
+        })
+    }
+
+    /// Reads and checks a scene file.
+    pub fn load(path: &Path) -> Result<Scene> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| Error::Io(format!("{}: {e}", path.display())))?;
+        Scene::parse(&text, &path.display().to_string())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const OK: &str = r#"
+name = "t"
+[lattice]
+size = [8, 10, 2, 1]
+perturb = [0.25, 0.25, 0.25]
+[run]
+duration = 2.0
+realisations = 3
+[params]
+beta = 4.0
+[variants.base]
+params = { beta = 0.0 }
+[variants.deformable]
+"#;
+
+    #[test]
+    fn parses_variants_with_overrides() {
+        let s = Scene::parse(OK, "t.toml").unwrap();
+        assert_eq!(s.variants.len(), 2);
+        assert_eq!(s.variants[0].name, "base");
+        assert_eq!(s.variants[0].params.beta, 0.0);
+        assert_eq!(s.variants[1].params.beta, 4.0);
+        assert_eq!(s.realisations, 3);
+    }
+
+    #[test]
+    fn malformed_scenes_name_file_key_and_reason() {
+        let cases = [
+            (
+                OK.replace("duration = 2.0", "duration = 2.0\ndurration = 3"),
+                "durration",
+            ),
+            (
+                OK.replace("duration = 2.0", "duration = \"long\""),
+                "duration",
+            ),
+            (
+                OK.replace("duration = 2.0", "duration = -1.0"),
+                "run.duration",
+            ),
+            (OK.replace("beta = 4.0", "beta = -4.0"), "beta"),
+            (OK.replace("beta = 4.0", "kappa = 1.0"), "kappa"),
+            (OK.replace("[8, 10, 2, 1]", "[8, 9, 2, 1]"), "lattice.size"),
+            (
+                OK.replace("realisations = 3", "realisations = 0"),
+                "run.realisations",
+            ),
+            (
+                OK.replace("params = { beta = 0.0 }", "params = { dt = 0.0 }"),
+                "variants.base",
+            ),
+            (
+                format!("{OK}\n[turnover]\nproliferation = \"sometimes\"\n"),
+                "proliferation",
+            ),
+        ];
+        for (text, key) in cases {
+            let e = Scene::parse(&text, "bad.toml").unwrap_err().to_string();
+            assert!(e.contains("bad.toml") && e.contains(key), "{key}: {e}");
+        }
+    }
+}

@@ -1,0 +1,422 @@
+//! Running a scene: every variant, every realisation, sampled time series, VTK frames, and summaries.
+//!
+//! Realisation `k` of a variant uses seed `seed + k`, so every variant sees the same initial tissues and a
+//! run is reproducible bit for bit. Realisations run on up to `threads` threads; each is independent and
+//! single-threaded, so the result does not depend on the thread count.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::integrate::EventCounts;
+use crate::io::vtk::{write_atomic, write_vtu, PointData};
+use crate::model::{Model, StepOptions};
+use crate::scene::file::{Scene, Variant};
+use crate::scene::lattice::new_lattice;
+use crate::tissue::Kind;
+
+/// One row of a realisation's time series.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Sample {
+    pub t: f64,
+    /// `mean_j G_j` over the epithelial surface vertices (the paper's formula).
+    pub mean_g: f64,
+    /// `mean_j |G_j|` (what the log-scale figures show).
+    pub mean_abs_g: f64,
+    pub spring: f64,
+    pub bending: f64,
+    /// Nodes by kind: ghost, stromal, epithelial.
+    pub kinds: [usize; 3],
+    /// Epithelial cells by state: proliferative, differentiated, apoptotic.
+    pub states: [usize; 3],
+    /// Range of the epithelial z (max - min).
+    pub z_range: f64,
+    pub events: EventCounts,
+}
+
+/// The time series of one realisation.
+#[derive(Clone, Debug)]
+pub struct Realisation {
+    pub variant: String,
+    pub index: u32,
+    pub seed: u64,
+    pub samples: Vec<Sample>,
+}
+
+/// How to run a scene.
+#[derive(Clone, Debug)]
+pub struct RunConfig {
+    pub out: PathBuf,
+    /// Overrides of the scene's run section.
+    pub realisations: Option<u32>,
+    pub seed: Option<u64>,
+    pub duration: Option<f64>,
+    /// Write VTK frames of realisation 0 (every `frame_every` h of the scene).
+    pub frames: bool,
+    /// Print progress to stderr.
+    pub progress: bool,
+    pub threads: usize,
+}
+
+/// Takes a sample of the model's current state.
+pub fn sample(m: &mut Model) -> Result<Sample> {
+    let n = m.len();
+    let (mut g, mut a) = (vec![0.0; n], vec![0.0; n]);
+    m.curvature(&mut g, &mut a)?;
+    let e = m.energies()?;
+    let t = m.tissue();
+    let (mut sum, mut sum_abs, mut count) = (0.0, 0.0, 0usize);
+    for (gj, aj) in g.iter().zip(&a) {
+        if *aj > 0.0 {
+            sum += gj;
+            sum_abs += gj.abs();
+            count += 1;
+        }
+    }
+    let mut states = [0; 3];
+    let (mut zmin, mut zmax) = (f64::INFINITY, f64::NEG_INFINITY);
+    for i in 0..n {
+        if t.kinds()[i] == Kind::Epithelial {
+            states[t.states()[i] as usize] += 1;
+            zmin = zmin.min(t.positions()[i][2]);
+            zmax = zmax.max(t.positions()[i][2]);
+        }
+    }
+    let c = count.max(1) as f64;
+    Ok(Sample {
+        t: t.time(),
+        mean_g: sum / c,
+        mean_abs_g: sum_abs / c,
+        spring: e.spring,
+        bending: e.bending,
+        kinds: t.count_by_kind(),
+        states,
+        z_range: if zmax >= zmin { zmax - zmin } else { 0.0 },
+        events: m.events(),
+    })
+}
+
+/// Builds the model of realisation `seed` of a variant.
+pub fn build_model(scene: &Scene, v: &Variant, seed: u64) -> Result<Model> {
+    let t = new_lattice(scene.size, scene.perturb, v.params, seed)?;
+    let mut m = Model::new(t)?;
+    let pin_height = if v.pin {
+        m.mean_epithelial_height()
+    } else {
+        None
+    };
+    m.set_options(StepOptions {
+        turnover: v.turnover,
+        pin_height,
+        z_anchor: v.z_anchor,
+    })?;
+    Ok(m)
+}
+
+/// The CSV header of a time series.
+pub const CSV_HEADER: &str = "t,mean_G,mean_abs_G,spring_energy,bending_energy,ghost,stromal,epithelial,proliferative,differentiated,apoptotic,epithelial_z_range,divisions,apoptosis_onsets,apoptotic_removals,anoikis_removals,rebuilds";
+
+/// Renders samples as CSV (full precision, so that files can be compared bit for bit).
+pub fn csv(samples: &[Sample]) -> String {
+    let mut s = String::with_capacity(200 * samples.len() + 200);
+    s.push_str(CSV_HEADER);
+    s.push('\n');
+    for x in samples {
+        let e = &x.events;
+        let _ = writeln!(
+            s,
+            "{},{:e},{:e},{:e},{:e},{},{},{},{},{},{},{:e},{},{},{},{},{}",
+            x.t,
+            x.mean_g,
+            x.mean_abs_g,
+            x.spring,
+            x.bending,
+            x.kinds[0],
+            x.kinds[1],
+            x.kinds[2],
+            x.states[0],
+            x.states[1],
+            x.states[2],
+            x.z_range,
+            e.divisions,
+            e.apoptosis_onsets,
+            e.apoptotic_removals,
+            e.anoikis_removals,
+            e.rebuilds
+        );
+    }
+    s
+}
+
+/// Writes the current state as a `.vtu` frame: nodes with kind, state, id, G, A; the `S^E` triangles.
+pub fn write_frame(m: &Model, path: &Path) -> Result<()> {
+    let n = m.len();
+    let (mut g, mut a) = (vec![0.0; n], vec![0.0; n]);
+    m.curvature(&mut g, &mut a)?;
+    let t = m.tissue();
+    let kind: Vec<i64> = t.kinds().iter().map(|&k| k as i64).collect();
+    let state: Vec<i64> = t.states().iter().map(|&s| s as i64).collect();
+    let id: Vec<i64> = t.ids().iter().map(|&i| i as i64).collect();
+    // Triangles that straddle the periodic boundary would be drawn across the box: leave them out of the
+    // picture (the physics uses all of them).
+    let tris: Vec<[u32; 3]> = m
+        .surface()
+        .iter()
+        .filter(|tr| tr.shift.iter().all(|s| *s == [0, 0]))
+        .map(|tr| tr.v)
+        .collect();
+    write_vtu(
+        path,
+        t.positions(),
+        &[
+            PointData::Int("kind", &kind),
+            PointData::Int("state", &state),
+            PointData::Int("id", &id),
+            PointData::Float("G", &g),
+            PointData::Float("A", &a),
+        ],
+        &tris,
+    )
+}
+
+fn pvd(frames: &[(f64, String)]) -> String {
+    let mut s = String::from(
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n<Collection>\n",
+    );
+    for (t, f) in frames {
+        let _ = writeln!(s, "<DataSet timestep=\"{t}\" part=\"0\" file=\"{f}\"/>");
+    }
+    s.push_str("</Collection>\n</VTKFile>\n");
+    s
+}
+
+/// Runs one realisation, sampling every `sample_every` hours; writes frames when `frames_dir` is given.
+pub fn run_realisation(
+    scene: &Scene,
+    v: &Variant,
+    index: u32,
+    seed: u64,
+    duration: f64,
+    frames_dir: Option<&Path>,
+    mut progress: impl FnMut(f64),
+) -> Result<Realisation> {
+    let mut m = build_model(scene, v, seed)?;
+    let dt = v.params.dt;
+    let steps_total = (duration / dt).round() as u64;
+    let every = ((scene.sample_every / dt).round() as u64).max(1);
+    let frame_every = if scene.frame_every > 0.0 {
+        ((scene.frame_every / dt).round() as u64).max(1)
+    } else {
+        0
+    };
+    let mut samples = vec![sample(&mut m)?];
+    let mut frames = Vec::new();
+    let frame = |m: &Model, step: u64, frames: &mut Vec<(f64, String)>| -> Result<()> {
+        if let Some(dir) = frames_dir {
+            if frame_every > 0 && step % frame_every == 0 {
+                let name = format!("frame_{:06}.vtu", frames.len());
+                write_frame(m, &dir.join("frames").join(&name))?;
+                frames.push((m.tissue().time(), format!("frames/{name}")));
+            }
+        }
+        Ok(())
+    };
+    frame(&m, 0, &mut frames)?;
+    let mut done = 0;
+    while done < steps_total {
+        let k = every.min(steps_total - done);
+        m.step(k)?;
+        done += k;
+        samples.push(sample(&mut m)?);
+        frame(&m, done, &mut frames)?;
+        progress(done as f64 / steps_total as f64);
+    }
+    if let Some(dir) = frames_dir {
+        if !frames.is_empty() {
+            write_atomic(&dir.join("frames.pvd"), pvd(&frames).as_bytes())?;
+        }
+    }
+    Ok(Realisation {
+        variant: v.name.clone(),
+        index,
+        seed,
+        samples,
+    })
+}
+
+/// Mean and 95% confidence interval of the mean (Student t) of `x`.
+pub fn mean_ci(x: &[f64]) -> (f64, f64, f64) {
+    let n = x.len();
+    if n == 0 {
+        return (f64::NAN, f64::NAN, f64::NAN);
+    }
+    let m = x.iter().sum::<f64>() / n as f64;
+    if n == 1 {
+        return (m, m, m);
+    }
+    let var = x.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (n - 1) as f64;
+    let half = t975(n - 1) * (var / n as f64).sqrt();
+    (m, m - half, m + half)
+}
+
+/// The 0.975 quantile of Student's t with `df` degrees of freedom.
+fn t975(df: usize) -> f64 {
+    const T: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
+    ];
+    if df == 0 {
+        f64::NAN
+    } else if df <= 30 {
+        T[df - 1]
+    } else {
+        1.960 + 2.5 / df as f64
+    }
+}
+
+/// Everything a scene run produced.
+#[derive(Clone, Debug)]
+pub struct SceneResult {
+    pub scene: Scene,
+    pub realisations: Vec<Realisation>,
+}
+
+impl SceneResult {
+    /// The realisations of variant `name`.
+    pub fn of(&self, name: &str) -> Vec<&Realisation> {
+        self.realisations
+            .iter()
+            .filter(|r| r.variant == name)
+            .collect()
+    }
+}
+
+/// Runs every variant and realisation of `scene`, writing CSV (and frames) under `cfg.out/<variant>/`.
+pub fn run_scene(scene: &Scene, cfg: &RunConfig) -> Result<SceneResult> {
+    let n = cfg.realisations.unwrap_or(scene.realisations);
+    let seed0 = cfg.seed.unwrap_or(scene.seed);
+    let duration = cfg.duration.unwrap_or(scene.duration);
+    if !(duration.is_finite() && duration > 0.0) {
+        return Err(Error::invalid(format!(
+            "`--duration` = {duration} must be finite and > 0"
+        )));
+    }
+    if n == 0 {
+        return Err(Error::invalid("`--realisations` = 0 must be >= 1"));
+    }
+    let mk = |d: &Path| {
+        std::fs::create_dir_all(d).map_err(|e| Error::Io(format!("{}: {e}", d.display())))
+    };
+    let mut jobs = Vec::new();
+    for v in &scene.variants {
+        let dir = cfg.out.join(&v.name);
+        mk(&dir)?;
+        if cfg.frames && scene.frame_every > 0.0 {
+            mk(&dir.join("r0").join("frames"))?;
+        }
+        for k in 0..n {
+            jobs.push((v.clone(), k, dir.clone()));
+        }
+    }
+    let total = jobs.len();
+    let threads = cfg.threads.max(1).min(total);
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let finished = std::sync::atomic::AtomicUsize::new(0);
+    let results: std::sync::Mutex<Vec<Option<Result<Realisation>>>> =
+        std::sync::Mutex::new((0..total).map(|_| None).collect());
+    let start = std::time::Instant::now();
+    std::thread::scope(|s| {
+        for _ in 0..threads {
+            s.spawn(|| loop {
+                let j = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                if j >= total {
+                    break;
+                }
+                let (v, k, dir) = &jobs[j];
+                let frames = (cfg.frames && *k == 0 && scene.frame_every > 0.0).then(|| dir.join("r0"));
+                let mut last = std::time::Instant::now();
+                let r = run_realisation(scene, v, *k, seed0 + *k as u64, duration, frames.as_deref(), |f| {
+                    if cfg.progress && last.elapsed().as_secs_f64() > 2.0 {
+                        last = std::time::Instant::now();
+                        let done = finished.load(std::sync::atomic::Ordering::SeqCst);
+                        eprintln!(
+                            "  [{}] {} r{}: {:5.1}%   ({done}/{total} realisations done, {:.0} s elapsed)",
+                            scene.name,
+                            v.name,
+                            k,
+                            100.0 * f,
+                            start.elapsed().as_secs_f64()
+                        );
+                    }
+                })
+                .and_then(|r| {
+                    write_atomic(&dir.join(format!("r{k}.csv")), csv(&r.samples).as_bytes())?;
+                    Ok(r)
+                });
+                finished.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                results.lock().map(|mut g| g[j] = Some(r)).ok();
+            });
+        }
+    });
+    let results = results
+        .into_inner()
+        .map_err(|_| Error::invalid("a realisation thread panicked"))?;
+    let mut out = Vec::with_capacity(total);
+    for r in results {
+        out.push(r.ok_or_else(|| Error::invalid("a realisation did not run"))??);
+    }
+    let res = SceneResult {
+        scene: scene.clone(),
+        realisations: out,
+    };
+    write_summary(&res, &cfg.out)?;
+    Ok(res)
+}
+
+/// `summary.csv`: per variant and sample time, mean and 95% interval over realisations of mean |G| and
+/// mean G, and the mean epithelial count.
+pub fn write_summary(res: &SceneResult, out: &Path) -> Result<()> {
+    let mut s = String::from(
+        "variant,t,mean_abs_G,mean_abs_G_lo,mean_abs_G_hi,mean_G,mean_G_lo,mean_G_hi,epithelial\n",
+    );
+    for v in &res.scene.variants {
+        let rs = res.of(&v.name);
+        let rows = rs.iter().map(|r| r.samples.len()).min().unwrap_or(0);
+        for i in 0..rows {
+            let abs: Vec<f64> = rs.iter().map(|r| r.samples[i].mean_abs_g).collect();
+            let g: Vec<f64> = rs.iter().map(|r| r.samples[i].mean_g).collect();
+            let e: Vec<f64> = rs.iter().map(|r| r.samples[i].kinds[2] as f64).collect();
+            let (a, al, ah) = mean_ci(&abs);
+            let (m, ml, mh) = mean_ci(&g);
+            let _ = writeln!(
+                s,
+                "{},{},{:e},{:e},{:e},{:e},{:e},{:e},{}",
+                v.name,
+                rs[0].samples[i].t,
+                a,
+                al,
+                ah,
+                m,
+                ml,
+                mh,
+                e.iter().sum::<f64>() / e.len() as f64
+            );
+        }
+    }
+    write_atomic(&out.join("summary.csv"), s.as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ci_of_constant_is_a_point_and_widens_with_spread() {
+        assert_eq!(mean_ci(&[2.0, 2.0, 2.0]), (2.0, 2.0, 2.0));
+        let (m, lo, hi) = mean_ci(&[1.0, 2.0, 3.0]);
+        assert_eq!(m, 2.0);
+        // s = 1, n = 3: half width 4.303 / sqrt(3)
+        assert!((hi - m - 4.303 / 3f64.sqrt()).abs() < 1e-12 && (m - lo - (hi - m)).abs() < 1e-12);
+    }
+}
