@@ -52,9 +52,36 @@
 #define EPI_APOPTOTIC 2
 
 /**
+ * Smallest and largest accepted image side, in pixels.
+ */
+#define MIN_SIDE 64
+
+#define MAX_SIDE 16384
+
+/**
+ * Largest accepted number of bins along one axis of a histogram.
+ */
+#define MAX_BINS 100000
+
+/**
+ * Alpha of the histogram fills.
+ */
+#define HIST_ALPHA 0.40
+
+/**
+ * Alpha of the shaded bands.
+ */
+#define BAND_ALPHA 0.22
+
+/**
  * Marks "no sister" in [`Tissue::sisters`].
  */
 #define NO_SISTER UINT64_MAX
+
+/**
+ * An opaque RGB colour.
+ */
+typedef struct Color Color;
 
 /**
  * Opaque handle to a tissue. Create with `epi_tissue_new_lattice` or `epi_tissue_new`, release with
@@ -191,6 +218,10 @@ typedef struct {
    * Full rebuilds of the connectivity.
    */
   uint64_t rebuilds;
+  /**
+   * Repairs of the connectivity by flips.
+   */
+  uint64_t repairs;
 } epi_events;
 
 /**
@@ -243,6 +274,20 @@ typedef struct {
  * An internal error (a Rust panic) was caught at the boundary; the tissue is unchanged. Please report it.
  */
 #define EPI_ERR_PANIC 8
+
+
+
+
+
+
+
+
+
+
+
+
+
+
 
 #ifdef __cplusplus
 extern "C" {

@@ -11,7 +11,7 @@
 //! the stored positions for as long as the connectivity is kept.
 
 use crate::delaunay::predicates::Frame;
-use crate::delaunay::{DelaunayError, Image, Options, PeriodicDelaunay, FACE};
+use crate::delaunay::{DelaunayError, Image, Options, PeriodicDelaunay, UpdateOutcome, FACE};
 use crate::error::{Error, Result};
 use crate::geometry::{PeriodicBox, PeriodicEdge, PeriodicTriangle, Shift, Vec3};
 use crate::tissue::Kind;
@@ -83,6 +83,32 @@ impl Connectivity {
         };
         c.reframe();
         Ok(c)
+    }
+
+    /// Brings the connectivity up to date with moved nodes: kept when it is still Delaunay
+    /// ([`Connectivity::is_delaunay`]), otherwise repaired by flips or rebuilt by the triangulation's
+    /// `update`. On error nothing changes.
+    pub fn refresh(&mut self, pos: &[Vec3], kinds: &[Kind]) -> Result<UpdateOutcome> {
+        if self.is_delaunay(pos) {
+            return Ok(UpdateOutcome::Kept);
+        }
+        let bbox = self.tri.periodic_box();
+        let mut wrapped = Vec::with_capacity(pos.len());
+        let mut shifts = Vec::with_capacity(pos.len());
+        for p in pos {
+            let (w, s) = bbox.wrap(*p);
+            wrapped.push(w);
+            shifts.push(s);
+        }
+        let mut tri = self.tri.clone();
+        let outcome = tri.update(&wrapped).map_err(geometry_error)?;
+        self.tri = tri;
+        self.wrap_shift = shifts;
+        self.tri_edges = self.tri.periodic_edges();
+        self.tri_surface = epithelial_surface(&self.tri, kinds);
+        self.frame.len = [bbox.lx, bbox.ly, self.tri.lz()];
+        self.reframe();
+        Ok(outcome)
     }
 
     /// Recomputes the stored-frame edges and triangles from the triangulation's and the wrap shifts.

@@ -9,6 +9,8 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -59,6 +61,10 @@ class Params {
   epi_params p_;
 };
 
+/// A user force: receives the node count, positions (3n), kinds (n) and time, and writes 3n doubles into
+/// fxyz (zeroed). Throwing aborts the step (EPI_ERR_CALLBACK) and the tissue stays as before the step.
+using Force = std::function<void(size_t n, const double* xyz, const int32_t* kinds, double t, double* fxyz)>;
+
 /// A tissue owning its handle.
 class Tissue {
  public:
@@ -84,11 +90,12 @@ class Tissue {
 
   Tissue(const Tissue&) = delete;
   Tissue& operator=(const Tissue&) = delete;
-  Tissue(Tissue&& o) noexcept : t_(std::exchange(o.t_, nullptr)) {}
+  Tissue(Tissue&& o) noexcept : t_(std::exchange(o.t_, nullptr)), forces_(std::move(o.forces_)) {}
   Tissue& operator=(Tissue&& o) noexcept {
     if (this != &o) {
       epi_tissue_free(t_);
       t_ = std::exchange(o.t_, nullptr);
+      forces_ = std::move(o.forces_);
     }
     return *this;
   }
@@ -152,11 +159,50 @@ class Tissue {
     return {g, a};
   }
 
+  /// Advances nsteps steps (events included).
+  void step(uint64_t nsteps) { check(epi_tissue_step(t_, nsteps)); }
+
+  /// Adds a user force; returns its id. The callable is owned by this object.
+  uint32_t add_force(Force f) {
+    auto holder = std::make_unique<Force>(std::move(f));
+    uint32_t id = 0;
+    check(epi_tissue_add_force(t_, &Tissue::trampoline, holder.get(), &id));
+    forces_.push_back(std::move(holder));
+    return id;
+  }
+  void remove_force(uint32_t id) { check(epi_tissue_remove_force(t_, id)); }
+
+  /// Scene switches by name ("proliferation", "renewal", "anoikis", "density_death", "z_anchor", "pin").
+  void set_option(const std::string& name, double value) { check(epi_tissue_set_option(t_, name.c_str(), value)); }
+  double get_option(const std::string& name) const {
+    double v = 0.0;
+    check(epi_tissue_get_option(t_, name.c_str(), &v));
+    return v;
+  }
+  std::vector<int32_t> states() const {
+    std::vector<int32_t> v(size());
+    check(epi_tissue_states(t_, v.data(), v.size()));
+    return v;
+  }
+  epi_events events() const {
+    epi_events e{};
+    check(epi_tissue_events(t_, &e));
+    return e;
+  }
+
   /// The raw handle, still owned by this object.
   epi_tissue* get() const noexcept { return t_; }
 
  private:
   explicit Tissue(epi_tissue* t) : t_(t) {}
+  static int32_t trampoline(void* user, size_t n, const double* xyz, const int32_t* kinds, double t, double* f) {
+    try {
+      (*static_cast<Force*>(user))(n, xyz, kinds, t, f);
+      return 0;
+    } catch (...) {
+      return 1;
+    }
+  }
   template <class T, class F>
   std::vector<T> sized(F f) const {
     size_t n = 0;
@@ -166,6 +212,7 @@ class Tissue {
     return v;
   }
   epi_tissue* t_ = nullptr;
+  std::vector<std::unique_ptr<Force>> forces_;  // kept alive as long as the handle that calls them
 };
 
 }  // namespace epi

@@ -4,8 +4,8 @@
 //! Topology only: tetrahedra are four cloud indices with `orient3d > 0` (robust's sign convention) and
 //! the neighbour across the face opposite each vertex. The geometry comes from `predicates::Frame`.
 
+use super::fxhash::FxHashMap;
 use super::predicates::{Frame, Image};
-use std::collections::HashMap;
 
 pub const NONE: u32 = u32::MAX;
 
@@ -147,14 +147,15 @@ impl CloudTriangulation {
         }
     }
 
-    /// Inserts point `p` (an index into `points`). Returns false if it could not be located.
+    /// Inserts point `p` (an index into `points`). Returns false if it could not be located (or the
+    /// structure is inconsistent, which would be a bug).
     pub fn insert(
         &mut self,
         f: &Frame,
         p: u32,
         cavity: &mut Vec<u32>,
         boundary: &mut Vec<(u32, usize, u32)>,
-        links: &mut HashMap<(u32, u32), (u32, usize)>,
+        links: &mut FxHashMap<(u32, u32), (u32, usize)>,
     ) -> bool {
         let Some(t0) = self.locate(f, p) else {
             return false;
@@ -201,8 +202,7 @@ impl CloudTriangulation {
         }
         links.clear();
         let mut first_new = NONE;
-        for bi in 0..boundary.len() {
-            let (t, k, nb) = boundary[bi];
+        for &(t, k, nb) in boundary.iter() {
             let mut v = self.verts[t as usize];
             v[k] = p;
             let mut n = [NONE; 4];
@@ -213,10 +213,10 @@ impl CloudTriangulation {
                 first_new = nt;
             }
             if nb != NONE {
-                let slot = self.nbr[nb as usize]
-                    .iter()
-                    .position(|&x| x == t)
-                    .expect("adjacency is symmetric");
+                // Adjacency is symmetric; if it were not, the cloud is unusable (the build fails).
+                let Some(slot) = self.nbr[nb as usize].iter().position(|&x| x == t) else {
+                    return false;
+                };
                 self.nbr[nb as usize][slot] = nt;
             }
             for j in 0..4 {

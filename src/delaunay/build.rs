@@ -9,13 +9,27 @@
 
 use super::bowyer_watson::{hilbert_index, CloudTriangulation};
 use super::expansion as ex;
+use super::fxhash::FxHashMap;
+use super::grid::Grid;
 use super::predicates::{key_cmp, Frame, Image};
 use super::{DelaunayError, Edge, Offset, Options, PeriodicDelaunay, FACE};
 use crate::geometry::{PeriodicBox, Vec3};
-use std::collections::{HashMap, HashSet};
 
 const U: f64 = f64::EPSILON * 0.5;
 const MAX_ROUNDS: usize = 8;
+/// Largest accepted box length, gap and |coordinate| (see `in_range`).
+pub(crate) const MAX_COORD: f64 = 1e50;
+/// Smallest accepted non-zero |coordinate|, box length and gap: 2^-150 (see `in_range`).
+pub(crate) const MIN_COORD: f64 = 7.006492321624085e-46;
+
+/// Whether a coordinate (or length) is in the range where the exact predicates are exact: 0, or
+/// `2^-150 <= |x| <= 1e50`. Above, the degree-5 insphere terms could overflow. Below, expansion
+/// arithmetic could underflow: every input is then a multiple of `2^-202` (its ulp), so every
+/// product of five differences is a multiple of `2^-1010`, representable, and the error-free
+/// transformations stay exact even in the subnormal range.
+pub(crate) fn in_range(x: f64) -> bool {
+    x == 0.0 || (x.abs() >= MIN_COORD && x.abs() <= MAX_COORD)
+}
 
 /// Checks the input and returns `(zmin, zmax)`.
 pub(crate) fn check_input(
@@ -24,10 +38,12 @@ pub(crate) fn check_input(
     options: &Options,
 ) -> Result<(f64, f64), DelaunayError> {
     let (lx, ly) = (pbox.lx, pbox.ly);
-    if !(lx.is_finite() && ly.is_finite() && lx > 0.0 && ly > 0.0) {
+    // Magnitudes are bounded so that no exact predicate can overflow (insphere is of degree 5 in
+    // coordinate differences; 1e50^5 is far below f64::MAX).
+    if !(lx.is_finite() && ly.is_finite() && lx > 0.0 && ly > 0.0 && in_range(lx) && in_range(ly)) {
         return Err(DelaunayError::InvalidBox { lx, ly });
     }
-    if !(options.gap.is_finite() && options.gap > 0.0) {
+    if !(options.gap.is_finite() && options.gap > 0.0 && in_range(options.gap)) {
         return Err(DelaunayError::InvalidGap { gap: options.gap });
     }
     for (index, p) in points.iter().enumerate() {
@@ -41,6 +57,9 @@ pub(crate) fn check_input(
                 lx,
                 ly,
             });
+        }
+        if !p.iter().all(|&c| in_range(c)) {
+            return Err(DelaunayError::OutOfRange { index, point: *p });
         }
     }
     if points.len() < 4 {
@@ -166,6 +185,14 @@ fn sorted<const N: usize>(mut v: [Image; N]) -> [Image; N] {
     v
 }
 
+/// Whether a floating-point volume sum equals the torus volume, to a relative `1e-9` (false on NaN).
+/// The sum of `T` rounded volumes is off by about `T u` relative; a missing or doubled tetrahedron
+/// changes it by its own volume, which this catches unless that volume is below `1e-9` of the box
+/// (the exact face pairing catches every case).
+pub(crate) fn volume_matches(vol: f64, want: f64) -> bool {
+    (vol - want).abs() <= 1e-9 * want
+}
+
 /// Signed volume `det[b-a, c-a, d-a] / 6` in floating point.
 pub(crate) fn volume(f: &Frame, v: [Image; 4]) -> f64 {
     let b0 = f.base[v[0].0 as usize];
@@ -181,7 +208,9 @@ pub(crate) fn volume(f: &Frame, v: [Image; 4]) -> f64 {
 
 /// Outcome of one cloud build: certified tetrahedra (robust orientation), or the margins needed.
 enum Round {
-    Certified(Vec<[Image; 4]>),
+    /// Certified tetrahedra (robust orientation) and the adjacency read off the cloud where the
+    /// neighbour is itself a translate of a certified tetrahedron (unset entries are `u32::MAX`).
+    Certified(Vec<[Image; 4]>, Vec<[(u32, Offset); 4]>),
     Grow([f64; 3]),
 }
 
@@ -246,7 +275,7 @@ fn cloud_round(
     }
     pts.extend(sup);
     let mut tri = CloudTriangulation::new(pts);
-    let (mut cav, mut bnd, mut links) = (Vec::new(), Vec::new(), HashMap::new());
+    let (mut cav, mut bnd, mut links) = (Vec::new(), Vec::new(), FxHashMap::default());
     for p in 0..np as u32 {
         if !tri.insert(&fr, p, &mut cav, &mut bnd, &mut links) {
             return Err(DelaunayError::Failed {
@@ -267,8 +296,11 @@ fn cloud_round(
             + 1.0);
     let mut need = [0.0f64; 3];
     let mut grow = false;
-    let mut seen: HashSet<[Image; 4]> = HashSet::new();
+    let mut seen: FxHashMap<[Image; 4], u32> = FxHashMap::default();
     let mut out = Vec::new();
+    // For each cloud tetrahedron that is a translate of an extracted one: (class, translation).
+    let mut class = vec![(u32::MAX, [0i32; 3]); tri.verts.len()];
+    let mut rep: Vec<(u32, Offset)> = Vec::new();
     for t in 0..tri.verts.len() {
         if !tri.alive[t] {
             continue;
@@ -297,10 +329,14 @@ fn cloud_round(
             grow = true;
             continue;
         }
-        let (nv, _) = normalise(v);
-        if seen.insert(sorted(nv)) {
+        let (nv, tr) = normalise(v);
+        let next = out.len() as u32;
+        let c = *seen.entry(sorted(nv)).or_insert(next);
+        if c == next {
             out.push(nv);
+            rep.push((t as u32, tr));
         }
+        class[t] = (c, tr);
     }
     if grow {
         let mut m2 = [0, 1, 2].map(|k| m[k].max(1.1 * need[k] + 0.1 * spacing));
@@ -309,7 +345,97 @@ fn cloud_round(
         }
         return Ok(Round::Grow(m2));
     }
-    Ok(Round::Certified(out))
+    // Adjacency from the cloud where the neighbour is a translate of a certified tetrahedron: then it
+    // is the true neighbour (the tetrahedron on the other side of a face is unique). Near the
+    // cloud's edge a neighbour may be an artefact of the finite cloud; those faces are paired later.
+    let mut adj = vec![[(u32::MAX, [0i32; 3]); 4]; out.len()];
+    for (c, &(t, tr)) in rep.iter().enumerate() {
+        for k in 0..4 {
+            let u = tri.nbr[t as usize][k];
+            if u == super::bowyer_watson::NONE {
+                continue;
+            }
+            let found = if class[u as usize].0 != u32::MAX {
+                Some(class[u as usize])
+            } else {
+                let v = tri.verts[u as usize].map(|x| tri.points[x as usize]);
+                let (nv, tru) = normalise(v);
+                seen.get(&sorted(nv)).map(|&cu| (cu, tru))
+            };
+            if let Some((cu, tru)) = found {
+                adj[c][k] = (cu, [0, 1, 2].map(|d| tr[d] - tru[d]));
+            }
+        }
+    }
+    Ok(Round::Certified(out, adj))
+}
+
+/// Completes a partial adjacency: each known entry fills its reverse (and must agree with it), the
+/// faces still open are paired through a hash of their normalised vertices. Errors on a face that
+/// stays open or is claimed twice.
+fn complete_adjacency(tets: &[[Image; 4]], adj: &mut [[(u32, Offset); 4]]) -> Result<(), String> {
+    const OPEN: u32 = u32::MAX;
+    for c in 0..tets.len() {
+        for k in 0..4 {
+            let (cu, s) = adj[c][k];
+            if cu == OPEN {
+                continue;
+            }
+            // Face of c opposite k, in cu's frame.
+            let face = FACE[k].map(|m| {
+                let (nd, o) = tets[c][m];
+                (nd, [o[0] - s[0], o[1] - s[1], o[2] - s[2]])
+            });
+            let w = &tets[cu as usize];
+            let mut outside = usize::MAX;
+            let mut count = 0;
+            for (m, x) in w.iter().enumerate() {
+                if !face.contains(x) {
+                    outside = m;
+                    count += 1;
+                }
+            }
+            if count != 1 {
+                return Err(format!(
+                    "tetrahedra {c} and {cu} do not share face {k} of {c}"
+                ));
+            }
+            let back = (c as u32, [-s[0], -s[1], -s[2]]);
+            let slot = &mut adj[cu as usize][outside];
+            if slot.0 == OPEN {
+                *slot = back;
+            } else if *slot != back {
+                return Err(format!("face {k} of tetrahedron {c} has two neighbours"));
+            }
+        }
+    }
+    let mut open: FxHashMap<[Image; 3], (u32, usize, Offset)> = FxHashMap::default();
+    for (t, v) in tets.iter().enumerate() {
+        for k in 0..4 {
+            if adj[t][k].0 != OPEN {
+                continue;
+            }
+            let (fv, tr) = normalise(FACE[k].map(|m| v[m]));
+            let key = sorted(fv);
+            match open.remove(&key) {
+                None => {
+                    open.insert(key, (t as u32, k, tr));
+                }
+                Some((u, ku, tru)) => {
+                    let s = [0, 1, 2].map(|d| tru[d] - tr[d]);
+                    adj[t][k] = (u, s);
+                    adj[u as usize][ku] = (t as u32, [-s[0], -s[1], -s[2]]);
+                }
+            }
+        }
+    }
+    if let Some((key, (t, _, _))) = open.iter().next() {
+        return Err(format!(
+            "face {key:?} of tetrahedron {t} is not shared by two tetrahedra ({} open)",
+            open.len()
+        ));
+    }
+    Ok(())
 }
 
 pub(crate) fn build(
@@ -325,11 +451,11 @@ pub(crate) fn build(
         len: [pbox.lx, pbox.ly, lz],
     };
     let spacing = (pbox.lx * pbox.ly * lz / n as f64).cbrt();
-    let mut m = [
-        2.0 * spacing + 0.5 * options.gap,
-        2.0 * spacing + 0.5 * options.gap,
-        2.0 * spacing,
-    ];
+    // Initial margin: the largest circumradii are those of the tetrahedra across the gap (about
+    // gap / 2); certification measured needs of 1.4 to 2 spacings (xy) and 0.4 to 1.7 (z) for
+    // uniform points and the lattice. Clustered points may need a second round.
+    let mxy = 0.5 * options.gap + 1.0 * spacing;
+    let mut m = [mxy, mxy, 1.8 * spacing];
     let lmax = pbox.lx.max(pbox.ly).max(lz);
     for round in 1..=MAX_ROUNDS {
         match cloud_round(&f, n, zmin, m, spacing)? {
@@ -339,7 +465,16 @@ pub(crate) fn build(
                 }
                 m = m2;
             }
-            Round::Certified(tets) => return finish(&f, n, zmin, options.gap, tets, m, round),
+            Round::Certified(tets, adj) => {
+                match finish(&f, n, zmin, options.gap, tets, adj, m, round) {
+                    // An open face: a periodic tetrahedron whose circumsphere leaves the cloud
+                    // region is missing. Grow the margin and rebuild.
+                    Err(DelaunayError::Failed { .. }) if round < MAX_ROUNDS => {
+                        m = m.map(|x| 1.5 * x)
+                    }
+                    r => return r,
+                }
+            }
         }
     }
     Err(DelaunayError::Failed {
@@ -349,102 +484,74 @@ pub(crate) fn build(
 
 /// Checks the tie-break condition, orients for output, pairs faces and builds the edge and neighbour
 /// arrays.
+#[allow(clippy::too_many_arguments)]
 fn finish(
     f: &Frame,
     n: usize,
     zmin: f64,
     gap: f64,
     tets: Vec<[Image; 4]>,
+    mut adj: Vec<[(u32, Offset); 4]>,
     margin: [f64; 3],
     rounds: usize,
 ) -> Result<PeriodicDelaunay, DelaunayError> {
     let [lx, ly, lz] = f.len;
     let min_period = lx.min(ly).min(lz);
-    // Tie-break condition: no tetrahedron holds two images of one node, and no image of one of its
-    // nodes lies on its circumsphere (then every perturbed predicate that decided it compared
-    // distinct nodes only, so the perturbation is keyed on the node index alone).
+    // Tie-break condition: the perturbation compares two images of one node (by offset) only when an
+    // exactly cospherical set of five or more points holds two images of one node. Such a set is the
+    // circumsphere of some final tetrahedron, whose diameter is then at least the smallest period, or
+    // which itself holds two images of a node. Those tetrahedra are checked exactly; any other decided
+    // every tie by node index alone.
+    let grid = Grid::new(&f.base[..n]);
     for v in &tets {
+        let repeated = (0..4).any(|i| (i + 1..4).any(|j| v[i].0 == v[j].0));
         let (c, r, err) = circumsphere(f, *v);
-        for i in 0..4 {
-            for j in i + 1..4 {
-                if v[i].0 == v[j].0 {
+        if !repeated && 2.0 * (r + err) < min_period {
+            continue;
+        }
+        let rr = r + 2.0 * err + 1e-9 * (r + 1.0);
+        let mut on: Vec<Image> = v.to_vec();
+        let _ = grid.for_each_near(f, c, rr, |im| {
+            if !v.contains(&im) && f.insphere([v[0], v[1], v[2], v[3], im]) == 0 {
+                on.push(im);
+            }
+            Ok::<(), ()>(())
+        });
+        if on.len() > 4 {
+            for i in 0..on.len() {
+                if on[i + 1..].iter().any(|q| q.0 == on[i].0) {
                     return Err(DelaunayError::BoxTooSmall {
-                        node: v[i].0,
+                        node: on[i].0,
                         diameter: 2.0 * r,
                         min_period,
                     });
                 }
             }
         }
-        if 2.0 * (r + err) < min_period {
-            continue;
-        }
-        for &(node, o) in v {
-            let k = [0, 1, 2].map(|d| ((r + err) / f.len[d]).ceil() as i32 + 1);
-            for ox in -k[0]..=k[0] {
-                for oy in -k[1]..=k[1] {
-                    for oz in -k[2]..=k[2] {
-                        if [ox, oy, oz] == [0, 0, 0] {
-                            continue;
-                        }
-                        let q = (node, [o[0] + ox, o[1] + oy, o[2] + oz]);
-                        let qc = f.coord(q);
-                        let d2: f64 = (0..3).map(|d| (qc[d] - c[d]).powi(2)).sum();
-                        if d2.sqrt() > r + 2.0 * err + 1e-9 * (r + 1.0) {
-                            continue;
-                        }
-                        if f.insphere([v[0], v[1], v[2], v[3], q]) == 0 {
-                            return Err(DelaunayError::BoxTooSmall {
-                                node,
-                                diameter: 2.0 * r,
-                                min_period,
-                            });
-                        }
-                    }
-                }
-            }
-        }
     }
+    // Completeness, exactly: every face shared by exactly two certified tetrahedra.
+    complete_adjacency(&tets, &mut adj).map_err(|reason| DelaunayError::Failed { reason })?;
     // Output orientation: det[b-a, c-a, d-a] > 0, i.e. robust's orient3d < 0: swap two vertices.
+    let adjacent: Vec<[(u32, Offset); 4]> =
+        adj.into_iter().map(|a| [a[1], a[0], a[2], a[3]]).collect();
     let tets: Vec<[Image; 4]> = tets.into_iter().map(|v| [v[1], v[0], v[2], v[3]]).collect();
+    // No flat or inverted tetrahedron (Bowyer–Watson guarantees it; checked exactly, it is cheap).
+    if let Some(v) = tets
+        .iter()
+        .find(|v| f.orient3d([v[1], v[0], v[2], v[3]]) <= 0)
+    {
+        return Err(DelaunayError::Failed {
+            reason: format!("tetrahedron {v:?} is not positively oriented"),
+        });
+    }
     let vol: f64 = tets.iter().map(|&v| volume(f, v)).sum();
     let want = lx * ly * lz;
-    if !((vol - want).abs() <= 1e-9 * want) {
+    if !volume_matches(vol, want) {
         return Err(DelaunayError::Failed {
             reason: format!("volumes sum to {vol}, box volume {want}"),
         });
     }
-    let adjacent = pair_faces(&tets).map_err(|reason| DelaunayError::Failed { reason })?;
-    let mut edges: Vec<Edge> = Vec::with_capacity(tets.len() * 2);
-    for v in &tets {
-        for i in 0..4 {
-            for j in i + 1..4 {
-                edges.push(Edge::between(v[i], v[j]));
-            }
-        }
-    }
-    edges.sort_unstable();
-    edges.dedup();
-    let mut count = vec![0u32; n + 1];
-    for e in &edges {
-        count[e.i as usize] += 1;
-        count[e.j as usize] += 1;
-    }
-    let mut nbr_start = vec![0u32; n + 1];
-    for i in 0..n {
-        nbr_start[i + 1] = nbr_start[i] + count[i];
-    }
-    let mut fill = nbr_start.clone();
-    let mut nbr = vec![(0u32, [0i32; 3]); nbr_start[n] as usize];
-    for e in &edges {
-        nbr[fill[e.i as usize] as usize] = (e.j, e.shift);
-        fill[e.i as usize] += 1;
-        nbr[fill[e.j as usize] as usize] = (e.i, [-e.shift[0], -e.shift[1], -e.shift[2]]);
-        fill[e.j as usize] += 1;
-    }
-    for i in 0..n {
-        nbr[nbr_start[i] as usize..nbr_start[i + 1] as usize].sort_unstable();
-    }
+    let (edges, nbr_start, nbr) = edges_and_neighbours(n, &tets);
     Ok(PeriodicDelaunay {
         n,
         lx,
@@ -452,6 +559,7 @@ fn finish(
         lz,
         zmin,
         gap,
+        positions: f.base[..n].to_vec(),
         tets,
         adjacent,
         edges,
@@ -462,10 +570,45 @@ fn finish(
     })
 }
 
+/// The edge list and the CSR neighbour lists of a set of tetrahedra.
+pub(crate) fn edges_and_neighbours(
+    n: usize,
+    tets: &[[Image; 4]],
+) -> (Vec<Edge>, Vec<u32>, Vec<Image>) {
+    let edges = edge_list(tets);
+    let (nbr_start, nbr) = neighbours_from_edges(n, &edges);
+    (edges, nbr_start, nbr)
+}
+
+/// The CSR neighbour lists of an edge list.
+pub(crate) fn neighbours_from_edges(n: usize, edges: &[Edge]) -> (Vec<u32>, Vec<Image>) {
+    let mut count = vec![0u32; n + 1];
+    for e in edges {
+        count[e.i as usize] += 1;
+        count[e.j as usize] += 1;
+    }
+    let mut nbr_start = vec![0u32; n + 1];
+    for i in 0..n {
+        nbr_start[i + 1] = nbr_start[i] + count[i];
+    }
+    let mut fill = nbr_start.clone();
+    let mut nbr = vec![(0u32, [0i32; 3]); nbr_start[n] as usize];
+    for e in edges {
+        nbr[fill[e.i as usize] as usize] = (e.j, e.shift);
+        fill[e.i as usize] += 1;
+        nbr[fill[e.j as usize] as usize] = (e.i, [-e.shift[0], -e.shift[1], -e.shift[2]]);
+        fill[e.j as usize] += 1;
+    }
+    for i in 0..n {
+        nbr[nbr_start[i] as usize..nbr_start[i + 1] as usize].sort_unstable();
+    }
+    (nbr_start, nbr)
+}
+
 /// Pairs every face with exactly one other: the adjacency, or why the complex is not closed.
 pub(crate) fn pair_faces(tets: &[[Image; 4]]) -> Result<Vec<[(u32, Offset); 4]>, String> {
-    let mut open: HashMap<[Image; 3], (u32, usize, Offset)> =
-        HashMap::with_capacity(tets.len() * 2);
+    let mut open: FxHashMap<[Image; 3], (u32, usize, Offset)> = FxHashMap::default();
+    open.reserve(tets.len() * 2);
     let mut adj = vec![[(u32::MAX, [0i32; 3]); 4]; tets.len()];
     for (t, v) in tets.iter().enumerate() {
         for k in 0..4 {
@@ -494,4 +637,50 @@ pub(crate) fn pair_faces(tets: &[[Image; 4]]) -> Result<Vec<[(u32, Offset); 4]>,
         ));
     }
     Ok(adj)
+}
+
+/// The sorted, deduplicated canonical edges of the tetrahedra. Sorted as packed 128-bit keys (nodes
+/// and offsets in a fixed-width layout whose integer order is the order of `Edge`), which is several
+/// times faster than sorting the structs.
+pub(crate) fn edge_list(tets: &[[Image; 4]]) -> Vec<Edge> {
+    const B: i64 = 1 << 15;
+    let fits = |e: &Edge| e.shift.iter().all(|&x| (x as i64) > -B && (x as i64) < B);
+    let mut keys: Vec<u128> = Vec::with_capacity(tets.len() * 6);
+    let mut wide: Vec<Edge> = Vec::new();
+    for v in tets {
+        for i in 0..4 {
+            for j in i + 1..4 {
+                let e = Edge::between(v[i], v[j]);
+                if !fits(&e) {
+                    wide.push(e);
+                    continue;
+                }
+                let sh = |x: i32| (x as i64 + B) as u128;
+                keys.push(
+                    (e.i as u128) << 96
+                        | (e.j as u128) << 64
+                        | sh(e.shift[0]) << 32
+                        | sh(e.shift[1]) << 16
+                        | sh(e.shift[2]),
+                );
+            }
+        }
+    }
+    keys.sort_unstable();
+    keys.dedup();
+    let un = |k: u128, p: u32| ((k >> p) & 0xffff) as i64 as i32 - B as i32;
+    let mut edges: Vec<Edge> = keys
+        .into_iter()
+        .map(|k| Edge {
+            i: (k >> 96) as u32,
+            j: (k >> 64) as u32,
+            shift: [un(k, 32), un(k, 16), un(k, 0)],
+        })
+        .collect();
+    if !wide.is_empty() {
+        edges.extend(wide);
+        edges.sort_unstable();
+        edges.dedup();
+    }
+    edges
 }

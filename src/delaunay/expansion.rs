@@ -80,12 +80,31 @@ pub fn grow(e: &[f64], b: f64) -> Expansion {
     h
 }
 
+/// `h += b` in place (GROW-EXPANSION writing its output over its input: output index <= input index).
+pub fn grow_into(h: &mut Expansion, b: f64) {
+    let mut q = b;
+    let mut w = 0;
+    for i in 0..h.len() {
+        let (s, hh) = two_sum(q, h[i]);
+        q = s;
+        if hh != 0.0 {
+            h[w] = hh;
+            w += 1;
+        }
+    }
+    h.truncate(w);
+    if q != 0.0 {
+        h.push(q);
+    }
+}
+
 /// `e + f`, by growing `e` with each component of `f` (each grow keeps the expansion non-overlapping).
 pub fn sum(e: &[f64], f: &[f64]) -> Expansion {
     let (long, short) = if e.len() >= f.len() { (e, f) } else { (f, e) };
-    let mut h: Expansion = long.to_vec();
+    let mut h: Expansion = Vec::with_capacity(long.len() + short.len());
+    h.extend_from_slice(long);
     for &fi in short {
-        h = grow(&h, fi);
+        grow_into(&mut h, fi);
     }
     h
 }
@@ -131,10 +150,11 @@ pub fn scale(e: &[f64], b: f64) -> Expansion {
 /// `e * f`: the sum of `e` scaled by each component of `f`.
 pub fn mul(e: &[f64], f: &[f64]) -> Expansion {
     let (long, short) = if e.len() >= f.len() { (e, f) } else { (f, e) };
-    let mut acc: Expansion = Vec::new();
+    let mut acc: Expansion = Vec::with_capacity(2 * long.len() * short.len());
     for &fi in short {
-        let t = scale(long, fi);
-        acc = sum(&acc, &t);
+        for x in scale(long, fi) {
+            grow_into(&mut acc, x);
+        }
     }
     acc
 }

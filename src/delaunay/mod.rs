@@ -4,13 +4,15 @@
 //! 3-torus: with the points' z range `[zmin, zmax]`, the z period is `lz = (zmax - zmin) + gap`
 //! (`gap > 0`, default 3). The triangulation is then a true periodic triangulation of
 //! `lx x ly x lz`: every tetrahedron is finite, there is no hull. Tetrahedra that cross the empty gap
-//! join the top layer to the bottom one (their edges have a non-zero z offset and are longer than the
-//! gap); the physics ignores them through its cutoff. `lz` is fixed when the triangulation is built.
+//! join the top layer to the bottom one (their edges have a non-zero z offset, [`Edge::crosses_gap`],
+//! and are longer than the gap at build, than half the gap after `update`s); the physics ignores them
+//! through its cutoff. `lz` is fixed when the triangulation is built.
 //!
 //! A vertex of the covering space is an [`Image`] `(node, [ox, oy, oz])`: the point
 //! `p[node] + (ox lx, oy ly, oz lz)`. Every predicate is exact on such points (see `predicates`), ties
-//! are broken by a symbolic perturbation keyed on the node index, so the result is unique, exactly
-//! periodic and exactly translation invariant, including on the degenerate lattice.
+//! are broken by a symbolic perturbation keyed on the node index (then the offset, for two images of
+//! one node, which only a box too small for the tie-break can need: rejected), so the result is
+//! unique, exactly periodic and exactly translation invariant, including on the degenerate lattice.
 //!
 //! Construction (`build.rs`): Bowyer–Watson over the points and their images within a margin of the
 //! fundamental cell, in Hilbert order, inside a super-tetrahedron; the tetrahedra whose circumcentre
@@ -19,20 +21,33 @@
 //! Delaunay for the infinite set); otherwise the margin grows and the cloud is rebuilt. Completeness is
 //! certified exactly: every face must be shared by exactly two extracted tetrahedra.
 //!
+//! Maintenance (`update.rs`): `update` renames offsets for nodes that wrapped, checks every face's
+//! local Delaunay condition exactly, repairs by 2-3 / 3-2 flips, and rebuilds when a tetrahedron
+//! inverted or a face cannot be flipped. `insert` / `remove` rebuild. `validate` (`validate.rs`)
+//! re-checks everything exactly, for tests.
+//!
+//! Files: `expansion.rs` (Shewchuk's exact arithmetic), `predicates.rs` (exact periodic orient3d /
+//! insphere and the symbolic perturbation), `bowyer_watson.rs` (the cloud triangulation), `build.rs`,
+//! `update.rs`, `validate.rs`, `grid.rs` (points near a sphere), `fxhash.rs` (a fast hasher).
+//!
 //! The module knows nothing about cells or kinds.
 
 mod bowyer_watson;
 mod build;
 pub mod expansion;
+mod fxhash;
+mod grid;
 pub mod predicates;
+mod update;
 mod validate;
 
 #[cfg(test)]
 mod tests;
 
-use crate::geometry::{PeriodicBox, PeriodicEdge, Vec3};
+use crate::geometry::{PeriodicBox, PeriodicEdge, PeriodicTriangle, Vec3};
 pub use predicates::Image;
 use std::fmt;
+pub use update::{RebuildReason, UpdateOutcome};
 
 /// Integer image offset along x, y and z (z in units of the connectivity period `lz`).
 pub type Offset = [i32; 3];
@@ -120,6 +135,29 @@ pub struct TetFace {
     pub opposite: Image,
 }
 
+impl TetFace {
+    /// The face as the engine's xy-periodic triangle: rotated (orientation kept) so that the vertex
+    /// of smallest (node, offset) comes first, translated so that its shift is `[0, 0]`. `None` when
+    /// the face crosses the z gap (its vertices have different z offsets). The two sides of one
+    /// triangle give the same first vertex and the other two swapped, so sorting `v[1..]` (with
+    /// their shifts) identifies them.
+    pub fn triangle(&self) -> Option<PeriodicTriangle> {
+        let v = self.vertices;
+        if v[1].1[2] != v[0].1[2] || v[2].1[2] != v[0].1[2] {
+            return None;
+        }
+        let first = (0..3)
+            .min_by(|&a, &b| predicates::key_cmp(v[a], v[b]))
+            .unwrap_or(0);
+        let r = [v[first], v[(first + 1) % 3], v[(first + 2) % 3]];
+        let o = r[0].1;
+        Some(PeriodicTriangle {
+            v: r.map(|x| x.0),
+            shift: r.map(|x| [x.1[0] - o[0], x.1[1] - o[1]]),
+        })
+    }
+}
+
 /// Local indices of the face opposite vertex `k`, ordered so that the face normal points at `k`
 /// (an even permutation of the tetrahedron with `k` last).
 pub const FACE: [[usize; 3]; 4] = [[1, 3, 2], [0, 2, 3], [0, 3, 1], [0, 1, 2]];
@@ -127,9 +165,9 @@ pub const FACE: [[usize; 3]; 4] = [[1, 3, 2], [0, 2, 3], [0, 3, 1], [0, 1, 2]];
 /// Why a triangulation could not be built.
 #[derive(Clone, Debug, PartialEq)]
 pub enum DelaunayError {
-    /// `lx` or `ly` not finite and positive.
+    /// `lx` or `ly` not finite and positive, or outside `[2^-150, 1e50]` (see `OutOfRange`).
     InvalidBox { lx: f64, ly: f64 },
-    /// `gap` not finite and positive.
+    /// `gap` not finite and positive, or outside `[2^-150, 1e50]`.
     InvalidGap { gap: f64 },
     /// Fewer than 4 points.
     TooFewPoints { n: usize },
@@ -142,6 +180,9 @@ pub enum DelaunayError {
         lx: f64,
         ly: f64,
     },
+    /// A coordinate outside the range where the exact predicates are exact: each must be 0 or have
+    /// `2^-150 <= |c| <= 1e50` (beyond, expansion arithmetic could overflow or underflow).
+    OutOfRange { index: usize, point: Vec3 },
     /// Two points at the same position.
     Coincident {
         first: usize,
@@ -150,14 +191,19 @@ pub enum DelaunayError {
     },
     /// All points on one plane (or line).
     Coplanar { n: usize },
-    /// A circumsphere of the triangulation is so large relative to the box that two images of one node
-    /// would meet in one predicate (or one tetrahedron holds two images of one node): the tie-break
-    /// keyed on the node index would not be well defined. `diameter` is that sphere's diameter.
+    /// The box is so small relative to the point spacing that an exactly cospherical set of five or more
+    /// points (a tie) holds two images of one node, so the tie-break keyed on the node index alone is
+    /// not defined there. `diameter` is that sphere's diameter. (Two images of one node in one
+    /// tetrahedron without a tie are allowed: that is a node joined to its own image, `i == j`.)
     BoxTooSmall {
         node: u32,
         diameter: f64,
         min_period: f64,
     },
+    /// `update` was given a different number of points than the triangulation has nodes.
+    WrongCount { expected: usize, got: usize },
+    /// `remove` was given a node index out of range.
+    NoSuchNode { node: u32, n: usize },
     /// The construction could not be certified (should not happen on valid input).
     Failed { reason: String },
 }
@@ -166,22 +212,31 @@ impl fmt::Display for DelaunayError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         use DelaunayError::*;
         match self {
-            InvalidBox { lx, ly } => write!(f, "invalid periodic box: lx = {lx}, ly = {ly} (both must be finite and > 0)"),
-            InvalidGap { gap } => write!(f, "invalid z gap {gap} (must be finite and > 0)"),
+            InvalidBox { lx, ly } => write!(f, "invalid periodic box: lx = {lx}, ly = {ly} (both must be in [2^-150, 1e50])"),
+            InvalidGap { gap } => write!(f, "invalid z gap {gap} (must be in [2^-150, 1e50])"),
             TooFewPoints { n } => write!(f, "a 3D triangulation needs at least 4 points, got {n}"),
             NonFinite { index, point } => write!(f, "point {index} has a non-finite coordinate: {point:?}"),
             OutsideBox { index, point, lx, ly } => {
                 write!(f, "point {index} at {point:?} lies outside the box [0, {lx}) x [0, {ly})")
             }
+            OutOfRange { index, point } => write!(
+                f,
+                "point {index} at {point:?} has a coordinate outside the exactly supported range \
+                 (0, or 2^-150 <= |c| <= 1e50)"
+            ),
             Coincident { first, second, point } => {
                 write!(f, "points {first} and {second} coincide at {point:?}")
             }
             Coplanar { n } => write!(f, "all {n} points lie on one plane"),
             BoxTooSmall { node, diameter, min_period } => write!(
                 f,
-                "box too small: a circumsphere of diameter {diameter} through node {node} is not smaller than \
-                 the smallest period {min_period}, so two images of one node meet in one predicate"
+                "box too small: an exactly cospherical set on a sphere of diameter {diameter} holds two images \
+                 of node {node} (smallest period {min_period}); the node-keyed tie-break is undefined there"
             ),
+            NoSuchNode { node, n } => write!(f, "no node {node}: the triangulation has {n} nodes"),
+            WrongCount { expected, got } => {
+                write!(f, "update given {got} points, the triangulation has {expected} nodes")
+            }
             Failed { reason } => write!(f, "triangulation failed: {reason}"),
         }
     }
@@ -198,6 +253,8 @@ pub struct PeriodicDelaunay {
     pub(crate) lz: f64,
     pub(crate) zmin: f64,
     pub(crate) gap: f64,
+    /// The node positions the triangulation is Delaunay for (the last build or update).
+    pub(crate) positions: Vec<Vec3>,
     /// Positively oriented (`det[b-a, c-a, d-a] > 0`), the smallest image first-offset normalised.
     pub(crate) tets: Vec<[Image; 4]>,
     /// `adjacent[t][k] = (u, shift)`: the tetrahedron across the face opposite vertex `k` of `t`; adding

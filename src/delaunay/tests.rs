@@ -17,19 +17,6 @@ pub(crate) fn random_points(n: usize, seed: u64) -> (Vec<Vec3>, PeriodicBox) {
     (pts, PeriodicBox::new(l, l))
 }
 
-#[test]
-fn smoke_random() {
-    let (pts, b) = random_points(300, 1);
-    let t = PeriodicDelaunay::build(&pts, b).unwrap();
-    eprintln!(
-        "tets {} edges {} margin {:?}",
-        t.tetrahedra().len(),
-        t.edges().len(),
-        t.margin()
-    );
-    t.validate(&pts).unwrap();
-}
-
 pub(crate) const DZ: f64 = 0.738431690356779;
 
 /// The model's lattice [nx, ny, nz, ng], x wrapped into [0, lx).
@@ -54,19 +41,6 @@ pub(crate) fn lattice(
         }
     }
     (pts, b, ijk)
-}
-
-#[test]
-fn smoke_lattice() {
-    let (pts, b, _) = lattice(8, 10, 2, 1);
-    let t = PeriodicDelaunay::build(&pts, b).unwrap();
-    eprintln!(
-        "tets {} edges {} margin {:?}",
-        t.tetrahedra().len(),
-        t.edges().len(),
-        t.margin()
-    );
-    t.validate(&pts).unwrap();
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -311,4 +285,841 @@ fn symbolic_perturbation_is_consistent_and_matches_explicit_lift() {
         }
     }
     assert!(tested >= 30000);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Triangulations.
+
+/// Builds and validates, and checks the structural invariants independently of `validate`.
+fn build_checked(pts: &[Vec3], b: PeriodicBox) -> PeriodicDelaunay {
+    let t = PeriodicDelaunay::build(pts, b).unwrap_or_else(|e| panic!("{e}"));
+    t.validate(pts).unwrap_or_else(|e| panic!("{e}"));
+    let (v, e, tt) = (
+        t.num_nodes() as i64,
+        t.edges().len() as i64,
+        t.tetrahedra().len() as i64,
+    );
+    // Every face in exactly two tetrahedra, so F = 2T; 3-torus: V - E + F - T = 0.
+    let mut faces = std::collections::HashMap::new();
+    for fc in t.faces() {
+        let (key, _) = super::build::normalise(fc.vertices);
+        let mut key = key;
+        key.sort_unstable();
+        *faces.entry(key).or_insert(0) += 1;
+    }
+    assert!(faces.values().all(|&c| c == 2));
+    let f = faces.len() as i64;
+    assert_eq!(f, 2 * tt);
+    assert_eq!(v - e + f - tt, 0, "Euler characteristic");
+    // Faces are oriented towards their opposite vertex; adjacency is symmetric; volumes positive.
+    let fr = Frame {
+        base: pts.to_vec(),
+        len: [b.lx, b.ly, t.lz()],
+    };
+    for v in t.tetrahedra() {
+        use crate::geometry::{cross, dot, sub};
+        let c = v.map(|q| fr.coord(q));
+        let (u, w, x) = (sub(c[1], c[0]), sub(c[2], c[0]), sub(c[3], c[0]));
+        assert!(dot(u, cross(w, x)) > 0.0, "det[b-a, c-a, d-a] > 0");
+    }
+    for fc in t.faces() {
+        let [a, bb, c] = fc.vertices;
+        assert_eq!(fr.orient3d([a, bb, c, fc.opposite]), -1);
+        let (u, s) = t.adjacent(fc.tet, fc.face);
+        let back = (0..4)
+            .find(|&k| t.adjacent(u, k).0 == fc.tet && t.adjacent(u, k).1 == [-s[0], -s[1], -s[2]]);
+        assert!(back.is_some());
+    }
+    // Every node is in some tetrahedron and the neighbour lists are symmetric.
+    for i in 0..pts.len() {
+        assert!(!t.neighbours(i).is_empty());
+        for &(j, s) in t.neighbours(i) {
+            assert!(t
+                .neighbours(j as usize)
+                .contains(&(i as u32, [-s[0], -s[1], -s[2]])));
+        }
+    }
+    t
+}
+
+#[test]
+fn random_points_general_position() {
+    for (n, seed) in [(300, 2), (2000, 3)] {
+        let (pts, b) = random_points(n, seed);
+        let t = build_checked(&pts, b);
+        let gap = t.gap_edges().count();
+        assert!(gap > 0, "the 3-torus closure has edges across the gap");
+        for e in t.gap_edges() {
+            let d = {
+                let (pi, pj) = (pts[e.i as usize], pts[e.j as usize]);
+                let s = e.shift;
+                let dz = pj[2] + s[2] as f64 * t.lz() - pi[2];
+                dz.abs()
+            };
+            assert!(d >= t.gap() - 1e-12, "gap edges are longer than the gap");
+        }
+        eprintln!(
+            "n {n}: {} tets, {} edges, {gap} across the gap, margin {:?}",
+            t.tetrahedra().len(),
+            t.edges().len(),
+            t.margin()
+        );
+    }
+}
+
+fn lattice_neighbours_in_plane(nx: usize, ny: usize, nz: usize, ng: usize) {
+    let (pts, b, ijk) = lattice(nx, ny, nz, ng);
+    let t = build_checked(&pts, b);
+    let layers = nz + 2 * ng;
+    // Every node of an interior layer has its 6 in-plane neighbours at distance 1 (exactly 6).
+    for i in 0..pts.len() {
+        let k = ijk[i][2];
+        if k == 0 || k + 1 == layers {
+            continue;
+        }
+        let mut inplane = 0;
+        for &(j, s) in t.neighbours(i) {
+            if ijk[j as usize][2] != k {
+                continue;
+            }
+            assert_eq!(s[2], 0);
+            let pj = b.image(pts[j as usize], [s[0], s[1]]);
+            let d = crate::geometry::norm(crate::geometry::sub(pj, pts[i]));
+            assert!(
+                (d - 1.0).abs() < 1e-12,
+                "in-plane neighbour at distance {d}"
+            );
+            inplane += 1;
+        }
+        assert_eq!(inplane, 6, "node {i} {:?}", ijk[i]);
+    }
+    // Periodic consistency: the xy displacement set over edges crossing the left boundary equals
+    // that over edges crossing the right one, and the same for y.
+    let disp = |e: &Edge| {
+        let pj = [
+            pts[e.j as usize][0] + e.shift[0] as f64 * b.lx,
+            pts[e.j as usize][1] + e.shift[1] as f64 * b.ly,
+        ];
+        [pj[0] - pts[e.i as usize][0], pj[1] - pts[e.i as usize][1]]
+    };
+    for axis in 0..2 {
+        let plus = t.edges().iter().filter(|e| e.shift[axis] == 1).count();
+        let minus = t.edges().iter().filter(|e| e.shift[axis] == -1).count();
+        assert!(plus + minus > 0);
+        // Each crossing edge, seen from either end, crosses once: counts of crossings per node
+        // along +axis and -axis sum the same over all nodes.
+        let mut from = 0;
+        let mut to = 0;
+        for i in 0..pts.len() {
+            for &(_, s) in t.neighbours(i) {
+                from += (s[axis] > 0) as usize;
+                to += (s[axis] < 0) as usize;
+            }
+        }
+        assert_eq!(from, to);
+        for e in t.edges() {
+            let d = disp(e);
+            assert!(
+                d[0].abs() < b.lx / 2.0 && d[1].abs() < b.ly / 2.0,
+                "edge shorter than half the box"
+            );
+        }
+    }
+    eprintln!(
+        "lattice {:?}: {} tets {} edges margin {:?}",
+        [nx, ny, nz, ng],
+        t.tetrahedra().len(),
+        t.edges().len(),
+        t.margin()
+    );
+}
+
+#[test]
+fn lattice_8_10_2_1() {
+    lattice_neighbours_in_plane(8, 10, 2, 1);
+}
+
+#[test]
+fn lattice_12_14_3_1() {
+    lattice_neighbours_in_plane(12, 14, 3, 1);
+}
+
+#[test]
+fn perturbed_lattice_clusters_and_near_coplanar() {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let (pts, b, _) = lattice(8, 10, 2, 1);
+    let pert: Vec<Vec3> = pts
+        .iter()
+        .map(|p| {
+            b.wrap([0, 1, 2].map(|k| p[k] + rng.random_range(-0.25..0.25)))
+                .0
+        })
+        .collect();
+    build_checked(&pert, b);
+    // Clusters: 10 tight clusters of 60 points.
+    let b = PeriodicBox::new(10.0, 10.0);
+    let mut pts = Vec::new();
+    for _ in 0..10 {
+        let c = [
+            rng.random_range(0.0..10.0),
+            rng.random_range(0.0..10.0),
+            rng.random_range(0.0..2.0),
+        ];
+        for _ in 0..60 {
+            let p = [0, 1, 2].map(|k| c[k] + 0.05 * (rng.random::<f64>() - 0.5));
+            pts.push(b.wrap(p).0);
+        }
+    }
+    build_checked(&pts, b);
+    // Near-coplanar: z in [0, 1e-7).
+    let pts: Vec<Vec3> = (0..400)
+        .map(|_| {
+            [
+                rng.random_range(0.0..10.0),
+                rng.random_range(0.0..10.0),
+                rng.random_range(0.0..1e-7),
+            ]
+        })
+        .collect();
+    build_checked(&pts, b);
+    // Tiny boxes without exact ties are fine: 20 points in a 4.3 box, the lattice with lx = 1.
+    let (pts, b) = random_points(20, 1);
+    build_checked(&pts, b);
+    let (pts, b, _) = lattice(1, 2, 2, 0);
+    build_checked(&pts, b);
+}
+
+fn shifted_edges(edges: &[Edge], w: &[[i32; 2]], relabel: &[u32]) -> Vec<Edge> {
+    let mut out: Vec<Edge> = edges
+        .iter()
+        .map(|e| {
+            // p_i' = p_i + t - w_i L  =>  s' = s + w_j - w_i
+            let (i, j) = (e.i as usize, e.j as usize);
+            let s = [
+                e.shift[0] + w[j][0] - w[i][0],
+                e.shift[1] + w[j][1] - w[i][1],
+                e.shift[2],
+            ];
+            Edge::between((relabel[i], [0, 0, 0]), (relabel[j], s))
+        })
+        .collect();
+    out.sort_unstable();
+    out
+}
+
+#[test]
+fn random_translation_gives_same_edges() {
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let (pts, b) = random_points(1000, 4);
+    let t0 = PeriodicDelaunay::build(&pts, b).unwrap();
+    for _ in 0..3 {
+        let tr = [
+            rng.random_range(-30.0..30.0),
+            rng.random_range(-30.0..30.0),
+            rng.random_range(-5.0..5.0),
+        ];
+        let (moved, w): (Vec<Vec3>, Vec<[i32; 2]>) = pts
+            .iter()
+            .map(|p| b.wrap([p[0] + tr[0], p[1] + tr[1], p[2] + tr[2]]))
+            .unzip();
+        let t1 = PeriodicDelaunay::build(&moved, b).unwrap();
+        t1.validate(&moved).unwrap();
+        let id: Vec<u32> = (0..pts.len() as u32).collect();
+        // t1's edges expressed in the original frame: s = s' - w_j + w_i.
+        let neg: Vec<[i32; 2]> = w.iter().map(|s| [-s[0], -s[1]]).collect();
+        assert_eq!(shifted_edges(t1.edges(), &neg, &id), t0.edges());
+    }
+}
+
+/// Translating the lattice by one lattice vector maps it onto itself with the nodes relabelled.
+/// Returns how many edges differ (the tie-break is keyed on node indices, which the relabelling
+/// permutes, so on exactly cospherical sets the choices may differ; in-plane edges never do).
+fn lattice_translation(dx: f64, dy: f64) -> (usize, usize) {
+    let (pts, b, _) = lattice(8, 10, 2, 1);
+    let t0 = PeriodicDelaunay::build(&pts, b).unwrap();
+    let (moved, w): (Vec<Vec3>, Vec<[i32; 2]>) = pts
+        .iter()
+        .map(|p| b.wrap([p[0] + dx, p[1] + dy, p[2]]))
+        .unzip();
+    let t1 = PeriodicDelaunay::build(&moved, b).unwrap();
+    t1.validate(&moved).unwrap();
+    // relabel[i] = the node of the original lattice at node i's new position.
+    let mut pos: std::collections::HashMap<[u64; 3], u32> = std::collections::HashMap::new();
+    for (i, p) in pts.iter().enumerate() {
+        pos.insert(p.map(|x| x.to_bits()), i as u32);
+    }
+    let relabel: Vec<u32> = moved
+        .iter()
+        .map(|p| {
+            *pos.get(&p.map(|x| x.to_bits()))
+                .expect("exact lattice image")
+        })
+        .collect();
+    let neg: Vec<[i32; 2]> = w.iter().map(|s| [-s[0], -s[1]]).collect();
+    // Positions: moved[i] = pts[relabel[i]] exactly, and moved[i] = pts[i] + t - w_i L.
+    let mine = shifted_edges(t1.edges(), &vec![[0, 0]; pts.len()], &relabel);
+    let _ = neg;
+    let a: std::collections::HashSet<Edge> = mine.iter().copied().collect();
+    let c: std::collections::HashSet<Edge> = t0.edges().iter().copied().collect();
+    (a.symmetric_difference(&c).count(), a.len())
+}
+
+#[test]
+fn lattice_translation_gives_same_edges() {
+    let (diff, n) = lattice_translation(1.0, 0.0);
+    eprintln!("lattice +1 x: {diff} of {n} edges differ");
+    assert_eq!(diff, 0);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Errors.
+
+#[test]
+fn every_error_path_returns_its_variant() {
+    let b = PeriodicBox::new(4.0, 4.0);
+    let ok: Vec<Vec3> = vec![
+        [0.1, 0.2, 0.3],
+        [1.3, 0.4, 0.1],
+        [0.7, 2.9, 0.8],
+        [3.1, 1.7, 0.2],
+        [2.2, 2.6, 1.1],
+        [1.9, 1.1, 0.55],
+    ];
+    let e = PeriodicDelaunay::build(&ok, PeriodicBox::new(0.0, 4.0)).unwrap_err();
+    assert!(
+        matches!(e, DelaunayError::InvalidBox { .. }) && e.to_string().contains("lx = 0"),
+        "{e}"
+    );
+    let e = PeriodicDelaunay::build(&ok, PeriodicBox::new(4.0, f64::NAN)).unwrap_err();
+    assert!(
+        matches!(e, DelaunayError::InvalidBox { .. }) && e.to_string().contains("NaN"),
+        "{e}"
+    );
+    for gap in [0.0, -1.0, f64::INFINITY] {
+        let e = PeriodicDelaunay::build_with(&ok, b, &Options { gap }).unwrap_err();
+        assert_eq!(e, DelaunayError::InvalidGap { gap });
+        assert!(e.to_string().contains(&gap.to_string()), "{e}");
+    }
+    let e = PeriodicDelaunay::build(&ok[..3], b).unwrap_err();
+    assert_eq!(e, DelaunayError::TooFewPoints { n: 3 });
+    assert!(e.to_string().contains('3'));
+    let mut bad = ok.clone();
+    bad[2][1] = f64::NAN;
+    let e = PeriodicDelaunay::build(&bad, b).unwrap_err();
+    assert!(
+        matches!(e, DelaunayError::NonFinite { index: 2, .. }) && e.to_string().contains("point 2"),
+        "{e}"
+    );
+    bad[2][1] = f64::NEG_INFINITY;
+    let e = PeriodicDelaunay::build(&bad, b).unwrap_err();
+    assert!(
+        matches!(e, DelaunayError::NonFinite { index: 2, .. }) && e.to_string().contains("inf"),
+        "{e}"
+    );
+    let mut bad = ok.clone();
+    bad[2][1] = 5e-324; // subnormal: the expansions could underflow
+    let e = PeriodicDelaunay::build(&bad, b).unwrap_err();
+    assert!(
+        matches!(e, DelaunayError::OutOfRange { index: 2, .. })
+            && e.to_string().contains("point 2"),
+        "{e}"
+    );
+    let mut bad = ok.clone();
+    bad[4][2] = -1e60;
+    let e = PeriodicDelaunay::build(&bad, b).unwrap_err();
+    assert!(
+        matches!(e, DelaunayError::OutOfRange { index: 4, .. })
+            && e.to_string().contains("point 4"),
+        "{e}"
+    );
+    let e = PeriodicDelaunay::build(&ok, PeriodicBox::new(4.0, 1e51)).unwrap_err();
+    assert!(matches!(e, DelaunayError::InvalidBox { .. }), "{e}");
+    let mut bad = ok.clone();
+    bad[3] = [4.0, 1.0, 0.0];
+    let e = PeriodicDelaunay::build(&bad, b).unwrap_err();
+    assert!(
+        matches!(e, DelaunayError::OutsideBox { index: 3, .. })
+            && e.to_string().contains("point 3"),
+        "{e}"
+    );
+    bad[3] = [1.0, -1e-300, 0.0];
+    let e = PeriodicDelaunay::build(&bad, b).unwrap_err();
+    assert!(
+        matches!(e, DelaunayError::OutsideBox { index: 3, .. }),
+        "{e}"
+    );
+    let mut bad = ok.clone();
+    bad.push(ok[1]);
+    let e = PeriodicDelaunay::build(&bad, b).unwrap_err();
+    assert_eq!(
+        e,
+        DelaunayError::Coincident {
+            first: 1,
+            second: 6,
+            point: ok[1]
+        }
+    );
+    assert!(e.to_string().contains("points 1 and 6"), "{e}");
+    // On the plane z = x/2 + y/4 (dyadic, so exactly).
+    let flat: Vec<Vec3> = (0..10)
+        .map(|i| {
+            let (x, y) = (0.25 * i as f64, 0.125 * (i * i % 7) as f64);
+            [x, y, 0.5 * x + 0.25 * y]
+        })
+        .collect();
+    let Err(e) = PeriodicDelaunay::build(&flat, b) else {
+        panic!("coplanar input is rejected")
+    };
+    assert_eq!(e, DelaunayError::Coplanar { n: 10 });
+    assert!(e.to_string().contains("10 points"), "{e}");
+    let line: Vec<Vec3> = (0..6)
+        .map(|i| [0.5 * i as f64, 0.25 * i as f64, 0.0])
+        .collect();
+    assert_eq!(
+        PeriodicDelaunay::build(&line, b).err(),
+        Some(DelaunayError::Coplanar { n: 6 })
+    );
+    // Too small for the tie-break: a single exactly planar lattice layer and a point off it.
+    let (mut pts, bb, _) = lattice(8, 10, 1, 0);
+    pts.push([0.25, 0.3, 0.5]);
+    let Err(e) = PeriodicDelaunay::build(&pts, bb) else {
+        panic!("exact ties between images of one node are rejected")
+    };
+    assert!(matches!(e, DelaunayError::BoxTooSmall { .. }), "{e}");
+    assert!(e.to_string().contains("box too small"), "{e}");
+    // Validation reports a mismatch instead of panicking.
+    let t = PeriodicDelaunay::build(&ok, b).unwrap();
+    assert!(t.validate(&ok[..4]).is_err());
+}
+
+/// A validation that cannot fail proves nothing: a corrupted triangulation is caught.
+#[test]
+fn validate_catches_corruption() {
+    let (pts, b) = random_points(200, 6);
+    let t = PeriodicDelaunay::build(&pts, b).unwrap();
+    t.validate(&pts).unwrap();
+    // Moving one point far changes the Delaunay property.
+    let mut moved = pts.clone();
+    moved[0] = [pts[0][0], pts[0][1], pts[0][2] + 0.9];
+    assert!(t.validate(&moved).is_err());
+    // Dropping a tetrahedron opens faces; flipping one inverts it.
+    let mut bad = t.clone();
+    bad.tets.pop();
+    assert!(bad.validate(&pts).unwrap_err().contains("not shared"));
+    let mut bad = t.clone();
+    bad.tets[5].swap(0, 1);
+    assert!(bad.validate(&pts).unwrap_err().contains("orient"));
+    let mut bad = t.clone();
+    bad.edges.pop();
+    assert!(bad.validate(&pts).is_err());
+}
+
+// ---------------------------------------------------------------------------------------------
+// Update.
+
+fn fresh_edges(pts: &[Vec3], b: PeriodicBox, gap: f64) -> (Vec<Edge>, f64) {
+    let t = PeriodicDelaunay::build_with(pts, b, &Options { gap }).unwrap();
+    (t.edges().to_vec(), t.lz())
+}
+
+#[test]
+fn update_keeps_or_rebuilds_and_always_matches_a_fresh_build() {
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let (mut pts, b) = random_points(400, 8);
+    let mut t = PeriodicDelaunay::build(&pts, b).unwrap();
+    let (mut kept, mut repaired, mut rebuilt) = (0, 0, 0);
+    for step in 0..30 {
+        let amp = [1e-9, 0.001, 0.01, 0.03, 0.3][step % 5];
+        let new: Vec<Vec3> = pts
+            .iter()
+            .map(|p| {
+                b.wrap([0, 1, 2].map(|k| p[k] + rng.random_range(-amp..amp)))
+                    .0
+            })
+            .collect();
+        let lz_before = t.lz();
+        match t.update(&new).unwrap() {
+            UpdateOutcome::Kept => {
+                kept += 1;
+                assert_eq!(t.lz(), lz_before);
+            }
+            UpdateOutcome::Repaired { flips } => {
+                eprintln!("step {step}: amplitude {amp}: {flips} flips");
+                assert_eq!(t.lz(), lz_before);
+                repaired += 1;
+            }
+            UpdateOutcome::Rebuilt(r) => {
+                eprintln!("step {step}: amplitude {amp}: rebuilt ({r:?})");
+                rebuilt += 1
+            }
+        }
+        t.validate(&new)
+            .unwrap_or_else(|e| panic!("step {step}: {e}"));
+        // A kept triangulation has the old z period: compare with a fresh build of that period.
+        let gap = t.lz()
+            - (new.iter().map(|p| p[2]).fold(f64::NEG_INFINITY, f64::max)
+                - new.iter().map(|p| p[2]).fold(f64::INFINITY, f64::min));
+        let (fresh, lz) = fresh_edges(&new, b, gap);
+        assert!((lz - t.lz()).abs() < 1e-9);
+        if lz == t.lz() {
+            assert_eq!(fresh, t.edges(), "step {step}");
+        }
+        pts = new;
+    }
+    eprintln!("update: {kept} kept, {repaired} repaired, {rebuilt} rebuilt");
+    assert!(kept > 0 && repaired > 0 && rebuilt > 0);
+}
+
+#[test]
+fn update_follows_wraps_exactly() {
+    // A uniform translation keeps the Delaunay triangulation; nodes that wrap change offsets only.
+    let (pts, b) = random_points(500, 9);
+    let mut t = PeriodicDelaunay::build(&pts, b).unwrap();
+    let moved: Vec<Vec3> = pts
+        .iter()
+        .map(|p| b.wrap([p[0] + 0.37, p[1] - 0.81, p[2]]).0)
+        .collect();
+    assert_eq!(t.update(&moved).unwrap(), UpdateOutcome::Kept);
+    t.validate(&moved).unwrap();
+    let fresh = PeriodicDelaunay::build(&moved, b).unwrap();
+    assert_eq!(fresh.edges(), t.edges());
+    // The lattice moved by exactly one lattice vector: kept, and equal to a fresh build.
+    let (pts, b, _) = lattice(8, 10, 2, 1);
+    let mut t = PeriodicDelaunay::build(&pts, b).unwrap();
+    let moved: Vec<Vec3> = pts
+        .iter()
+        .map(|p| b.wrap([p[0] + 1.0, p[1], p[2]]).0)
+        .collect();
+    assert_eq!(t.update(&moved).unwrap(), UpdateOutcome::Kept);
+    t.validate(&moved).unwrap();
+    assert_eq!(
+        PeriodicDelaunay::build(&moved, b).unwrap().edges(),
+        t.edges()
+    );
+}
+
+#[test]
+fn update_rebuilds_when_the_gap_closes_and_rejects_bad_input() {
+    let (pts, b, _) = lattice(8, 10, 2, 1);
+    let mut t = PeriodicDelaunay::build(&pts, b).unwrap();
+    let mut moved = pts.clone();
+    let top = (0..pts.len())
+        .max_by(|&i, &j| pts[i][2].total_cmp(&pts[j][2]))
+        .unwrap();
+    moved[top][2] += 2.0;
+    assert_eq!(
+        t.update(&moved).unwrap(),
+        UpdateOutcome::Rebuilt(RebuildReason::GapClosing)
+    );
+    t.validate(&moved).unwrap();
+    assert!((t.lz() - (3.0 * DZ + 2.0 + 3.0)).abs() < 1e-12);
+    // Errors leave the triangulation as it was.
+    let before = t.edges().to_vec();
+    let e = t.update(&moved[..10]).unwrap_err();
+    assert_eq!(
+        e,
+        DelaunayError::WrongCount {
+            expected: moved.len(),
+            got: 10
+        }
+    );
+    assert!(e.to_string().contains("10 points"));
+    let mut bad = moved.clone();
+    bad[7][0] = f64::NAN;
+    assert!(matches!(
+        t.update(&bad),
+        Err(DelaunayError::NonFinite { index: 7, .. })
+    ));
+    bad[7][0] = -0.5;
+    assert!(matches!(
+        t.update(&bad),
+        Err(DelaunayError::OutsideBox { index: 7, .. })
+    ));
+    let mut dup = moved.clone();
+    dup[3] = dup[4];
+    assert!(matches!(
+        t.update(&dup),
+        Err(DelaunayError::Coincident {
+            first: 3,
+            second: 4,
+            ..
+        })
+    ));
+    assert_eq!(t.edges(), &before[..]);
+    t.validate(&moved).unwrap();
+}
+
+#[test]
+fn update_from_the_degenerate_lattice() {
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    let (pts, b, _) = lattice(8, 10, 2, 1);
+    let mut outcomes = Vec::new();
+    for amp in [1e-6, 1e-3, 0.02, 0.25] {
+        let mut t = PeriodicDelaunay::build(&pts, b).unwrap();
+        let new: Vec<Vec3> = pts
+            .iter()
+            .map(|p| {
+                b.wrap([0, 1, 2].map(|k| p[k] + rng.random_range(-amp..amp)))
+                    .0
+            })
+            .collect();
+        let lz = t.lz();
+        let out = t.update(&new).unwrap();
+        t.validate(&new)
+            .unwrap_or_else(|e| panic!("amplitude {amp}: {e}"));
+        let zr = new.iter().map(|p| p[2]).fold(f64::NEG_INFINITY, f64::max)
+            - new.iter().map(|p| p[2]).fold(f64::INFINITY, f64::min);
+        let gap = if matches!(out, UpdateOutcome::Rebuilt(_)) {
+            3.0
+        } else {
+            lz - zr
+        };
+        let fresh = PeriodicDelaunay::build_with(&new, b, &Options { gap }).unwrap();
+        assert_eq!(fresh.edges(), t.edges(), "amplitude {amp}: {out:?}");
+        outcomes.push((amp, out));
+    }
+    eprintln!("lattice updates: {outcomes:?}");
+}
+
+#[test]
+fn insert_and_remove_rebuild_with_swap_remove_indices() {
+    let (pts, b) = random_points(200, 12);
+    let mut t = PeriodicDelaunay::build(&pts, b).unwrap();
+    let i = t.insert([1.234, 2.345, 0.5]).unwrap();
+    assert_eq!(i, 200);
+    let mut p2 = pts.clone();
+    p2.push([1.234, 2.345, 0.5]);
+    t.validate(&p2).unwrap();
+    assert_eq!(t.positions(), &p2[..]);
+    // Inserting on top of a node is refused and changes nothing.
+    let e = t.insert(pts[5]).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            DelaunayError::Coincident {
+                first: 5,
+                second: 201,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert_eq!(t.num_nodes(), 201);
+    t.remove(7).unwrap();
+    p2.swap_remove(7);
+    t.validate(&p2).unwrap();
+    assert_eq!(PeriodicDelaunay::build(&p2, b).unwrap().edges(), t.edges());
+    let e = t.remove(500).unwrap_err();
+    assert_eq!(e, DelaunayError::NoSuchNode { node: 500, n: 200 });
+    assert!(e.to_string().contains("no node 500"));
+}
+
+/// Many seeds and distributions, including near-degenerate ones (the lattice jittered by 1e-12, by
+/// single ulps, grid points). Slow in a debug build: `cargo test --release -- --ignored stress`.
+#[test]
+#[ignore]
+fn stress_many_configurations() {
+    let mut count = 0;
+    for seed in 0..40u64 {
+        let mut rng = ChaCha8Rng::seed_from_u64(1000 + seed);
+        let (lat, lb, _) = lattice(8, 10, 2, 1);
+        let amp = [1e-12, 1e-9, 1e-6, 0.1][seed as usize % 4];
+        let jit: Vec<Vec3> = lat
+            .iter()
+            .map(|p| {
+                lb.wrap([0, 1, 2].map(|k| p[k] + rng.random_range(-amp..amp)))
+                    .0
+            })
+            .collect();
+        let ulp: Vec<Vec3> = lat
+            .iter()
+            .map(|p| {
+                let q = p.map(|x| {
+                    // One ulp up; zeros stay (their next double is subnormal, which is refused).
+                    if x != 0.0 && rng.random::<bool>() {
+                        f64::from_bits(x.to_bits() + 1)
+                    } else {
+                        x
+                    }
+                });
+                lb.wrap(q).0
+            })
+            .collect();
+        // Integer grid points in a box of 6 x 6, z in 0..3: massively cospherical.
+        let gb = PeriodicBox::new(6.0, 6.0);
+        let mut grid: Vec<Vec3> = Vec::new();
+        for x in 0..6 {
+            for y in 0..6 {
+                for z in 0..3 {
+                    if rng.random_range(0..4) != 0 {
+                        grid.push([x as f64, y as f64, z as f64]);
+                    }
+                }
+            }
+        }
+        let (rp, rb) = random_points(500 + 50 * seed as usize, seed);
+        let cases = [
+            ("jitter", jit, lb),
+            ("ulp", ulp, lb),
+            ("grid", grid, gb),
+            ("random", rp, rb),
+        ];
+        for (name, pts, b) in cases {
+            match PeriodicDelaunay::build(&pts, b) {
+                Ok(t) => {
+                    t.validate(&pts)
+                        .unwrap_or_else(|e| panic!("seed {seed} {name}: {e}"));
+                    count += 1;
+                }
+                Err(DelaunayError::BoxTooSmall { .. }) => {}
+                Err(e) => panic!("seed {seed} {name}: {e}"),
+            }
+        }
+    }
+    eprintln!("{count} configurations validated");
+    assert!(count > 100);
+}
+
+/// Updates from near-degenerate starts: every outcome validates and equals a fresh build.
+/// `cargo test --release -- --ignored stress`.
+#[test]
+#[ignore]
+fn stress_updates() {
+    let mut outcomes = std::collections::HashMap::new();
+    for seed in 0..12u64 {
+        let mut rng = ChaCha8Rng::seed_from_u64(2000 + seed);
+        let (mut pts, b) = if seed % 2 == 0 {
+            let (p, b, _) = lattice(8, 10, 2, 1);
+            (p, b)
+        } else {
+            random_points(600, seed)
+        };
+        let mut t = PeriodicDelaunay::build(&pts, b).unwrap();
+        for step in 0..8 {
+            let amp = [1e-9, 1e-4, 1e-3, 1e-2][step % 4];
+            let new: Vec<Vec3> = pts
+                .iter()
+                .map(|p| {
+                    b.wrap([0, 1, 2].map(|k| p[k] + rng.random_range(-amp..amp)))
+                        .0
+                })
+                .collect();
+            let out = t.update(&new).unwrap();
+            t.validate(&new)
+                .unwrap_or_else(|e| panic!("seed {seed} step {step}: {e}"));
+            let zr = new.iter().map(|p| p[2]).fold(f64::NEG_INFINITY, f64::max)
+                - new.iter().map(|p| p[2]).fold(f64::INFINITY, f64::min);
+            let fresh =
+                PeriodicDelaunay::build_with(&new, b, &Options { gap: t.lz() - zr }).unwrap();
+            if fresh.lz() == t.lz() {
+                assert_eq!(fresh.edges(), t.edges(), "seed {seed} step {step}: {out:?}");
+            }
+            let key = match out {
+                UpdateOutcome::Kept => "kept".to_string(),
+                UpdateOutcome::Repaired { .. } => "repaired".to_string(),
+                UpdateOutcome::Rebuilt(r) => format!("rebuilt {r:?}"),
+            };
+            *outcomes.entry(key).or_insert(0) += 1;
+            pts = new;
+        }
+    }
+    eprintln!("{outcomes:?}");
+}
+
+#[test]
+fn faces_as_engine_triangles() {
+    let (pts, b, ijk) = lattice(8, 10, 2, 1);
+    let t = PeriodicDelaunay::build(&pts, b).unwrap();
+    // Triangles of the top epithelial-like layer (k = 2) whose fourth vertex is in layer 1: each once.
+    let mut tris = std::collections::HashSet::new();
+    let mut crossing = 0;
+    for fc in t.faces() {
+        let Some(tr) = fc.triangle() else {
+            crossing += 1;
+            continue;
+        };
+        assert_eq!(tr.shift[0], [0, 0]);
+        let layer = |n: u32| ijk[n as usize][2];
+        if tr.v.iter().all(|&n| layer(n) == 2) && layer(fc.opposite.0) == 1 {
+            let mut rest = [(tr.v[1], tr.shift[1]), (tr.v[2], tr.shift[2])];
+            rest.sort_unstable();
+            tris.insert((tr.v[0], rest));
+            // Same geometry as the face: the triangle's vertices are the face's, translated.
+            let p = |n: u32, s: [i32; 2]| b.image(pts[n as usize], s);
+            let d = crate::geometry::sub(p(tr.v[1], tr.shift[1]), p(tr.v[0], tr.shift[0]));
+            assert!(
+                (crate::geometry::norm(d) - 1.0).abs() < 1e-12,
+                "in-plane triangle edges have length 1"
+            );
+        }
+    }
+    assert!(crossing > 0);
+    // A flat triangulated layer of 80 nodes on a torus has 160 triangles; each is seen from below once.
+    assert_eq!(tris.len(), 160);
+}
+
+#[test]
+fn thin_and_anisotropic_boxes() {
+    let mut rng = ChaCha8Rng::seed_from_u64(41);
+    for (lx, ly, zr, n) in [
+        (50.0, 2.0, 2.0, 200),
+        (3.0, 3.0, 20.0, 150),
+        (40.0, 40.0, 0.5, 800),
+    ] {
+        let b = PeriodicBox::new(lx, ly);
+        let pts: Vec<Vec3> = (0..n)
+            .map(|_| {
+                [
+                    rng.random_range(0.0..lx),
+                    rng.random_range(0.0..ly),
+                    rng.random_range(0.0..zr),
+                ]
+            })
+            .collect();
+        let t = build_checked(&pts, b);
+        eprintln!(
+            "box {lx} x {ly}, z {zr}: {} tets, margin {:?}",
+            t.tetrahedra().len(),
+            t.margin()
+        );
+    }
+}
+/// Where the lattice is exactly degenerate in the final triangulation: with 4 layers ([8,10,2,1]) no
+/// tetrahedron has a fifth point on its sphere; with 5 layers ([12,14,3,1]) the top and bottom layers
+/// are aligned across the z gap and the gap-crossing tetrahedra carry exact ties, which the symbolic
+/// perturbation decides (and `validate` accepts, in the perturbed sense).
+#[test]
+fn lattice_ties_are_in_the_gap() {
+    for (nx, ny, nz, ng) in [(8, 10, 2, 1), (12, 14, 3, 1)] {
+        let (pts, b, ijk) = lattice(nx, ny, nz, ng);
+        let t = PeriodicDelaunay::build(&pts, b).unwrap();
+        let f = Frame {
+            base: pts.clone(),
+            len: [b.lx, b.ly, t.lz()],
+        };
+        let g = super::grid::Grid::new(&pts);
+        let (mut ties, mut gap_ties) = (0, 0);
+        for v in t.tetrahedra() {
+            let rv = [v[1], v[0], v[2], v[3]];
+            let (c, r, err) = super::build::circumsphere(&f, rv);
+            let gap = v.iter().any(|x| x.1[2] != v[0].1[2]);
+            let _ = g.for_each_near(&f, c, r + 2.0 * err + 1e-9, |im| {
+                if !v.contains(&im) && f.insphere([rv[0], rv[1], rv[2], rv[3], im]) == 0 {
+                    ties += 1;
+                    if gap {
+                        gap_ties += 1;
+                    }
+                }
+                Ok::<(), ()>(())
+            });
+        }
+        let _ = ijk;
+        eprintln!(
+            "{:?}: {ties} tied (tet, point) pairs, {gap_ties} in gap-crossing tets",
+            [nx, ny, nz, ng]
+        );
+        assert_eq!(ties, gap_ties);
+        assert_eq!(ties > 0, nz == 3);
+        t.validate(&pts).unwrap();
+    }
 }

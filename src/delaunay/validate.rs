@@ -3,7 +3,7 @@
 //! Checks, all exact except the volume sum:
 //! - every tetrahedron is positively oriented (exact orient3d on the images);
 //! - every face is shared by exactly two tetrahedra, which lie on opposite sides of it (exact);
-//! - no tetrahedron holds two images of one node;
+//! - no tetrahedron repeats a vertex (two images of one node are allowed);
 //! - the volumes sum to `lx ly lz` within a relative `1e-9`;
 //! - the Euler characteristic `V - E + F - T` is 0 (with `F = 2T`);
 //! - the edge list is exactly the set of tetrahedron edges;
@@ -12,7 +12,8 @@
 //!   circumsphere, found with a uniform grid over the base positions and every image offset whose
 //!   translate of the sphere meets the points' bounding box.
 
-use super::build::{circumsphere, pair_faces, volume};
+use super::build::{circumsphere, pair_faces, volume, volume_matches};
+use super::grid::Grid;
 use super::predicates::{Frame, Image};
 use super::{Edge, PeriodicDelaunay, FACE};
 use crate::geometry::Vec3;
@@ -37,15 +38,8 @@ pub(crate) fn validate(tri: &PeriodicDelaunay, points: &[Vec3]) -> Result<(), St
         if v.iter().any(|x| x.0 as usize >= n) {
             return Err(format!("tetrahedron {t} {v:?} names a node out of range"));
         }
-        for i in 0..4 {
-            for j in i + 1..4 {
-                if v[i].0 == v[j].0 {
-                    return Err(format!(
-                        "tetrahedron {t} {v:?} holds two images of node {}",
-                        v[i].0
-                    ));
-                }
-            }
+        if v.iter().enumerate().any(|(i, a)| v[i + 1..].contains(a)) {
+            return Err(format!("tetrahedron {t} {v:?} repeats a vertex"));
         }
         // det[b-a, c-a, d-a] > 0  <=>  robust orient3d(b, a, c, d) > 0
         if f.orient3d([v[1], v[0], v[2], v[3]]) <= 0 {
@@ -78,7 +72,7 @@ pub(crate) fn validate(tri: &PeriodicDelaunay, points: &[Vec3]) -> Result<(), St
     }
     let vol: f64 = tets.iter().map(|&v| volume(&f, v)).sum();
     let want = tri.lx * tri.ly * tri.lz;
-    if !((vol - want).abs() <= 1e-9 * want) {
+    if !volume_matches(vol, want) {
         return Err(format!(
             "volumes sum to {vol}, the 3-torus has volume {want}"
         ));
@@ -102,93 +96,22 @@ pub(crate) fn validate(tri: &PeriodicDelaunay, points: &[Vec3]) -> Result<(), St
             "Euler characteristic V - E + F - T = {euler}, a 3-torus has 0"
         ));
     }
-    for i in 0..n {
+    let mut want: Vec<Vec<Image>> = vec![Vec::new(); n];
+    for e in &edges {
+        want[e.i as usize].push((e.j, e.shift));
+        want[e.j as usize].push((e.i, [-e.shift[0], -e.shift[1], -e.shift[2]]));
+    }
+    for (i, w) in want.iter_mut().enumerate() {
         let mut mine: Vec<Image> = tri.neighbours(i).to_vec();
         mine.sort_unstable();
-        let mut want: Vec<Image> = Vec::new();
-        for e in &edges {
-            if e.i as usize == i {
-                want.push((e.j, e.shift));
-            }
-            if e.j as usize == i {
-                want.push((e.i, [-e.shift[0], -e.shift[1], -e.shift[2]]));
-            }
-        }
-        want.sort_unstable();
-        if mine != want {
+        w.sort_unstable();
+        if &mine != w {
             return Err(format!(
                 "neighbour list of node {i} does not match the edges"
             ));
         }
     }
     check_empty_spheres(&f, tets)
-}
-
-/// The uniform grid over the base positions.
-struct Grid {
-    lo: [f64; 3],
-    cell: [f64; 3],
-    dims: [usize; 3],
-    start: Vec<u32>,
-    items: Vec<u32>,
-}
-
-impl Grid {
-    fn new(points: &[Vec3]) -> Grid {
-        let mut lo = [f64::INFINITY; 3];
-        let mut hi = [f64::NEG_INFINITY; 3];
-        for p in points {
-            for k in 0..3 {
-                lo[k] = lo[k].min(p[k]);
-                hi[k] = hi[k].max(p[k]);
-            }
-        }
-        let ext = [0, 1, 2].map(|k| (hi[k] - lo[k]).max(1e-300));
-        let vol: f64 = ext.iter().product();
-        let h = (vol / points.len() as f64).cbrt();
-        let dims = [0, 1, 2].map(|k| ((ext[k] / h).ceil() as usize).clamp(1, 256));
-        let cell = [0, 1, 2].map(|k| ext[k] / dims[k] as f64);
-        let ncell = dims[0] * dims[1] * dims[2];
-        let mut count = vec![0u32; ncell + 1];
-        let idx: Vec<usize> = points
-            .iter()
-            .map(|p| {
-                let c = [0, 1, 2].map(|k| (((p[k] - lo[k]) / cell[k]) as usize).min(dims[k] - 1));
-                (c[2] * dims[1] + c[1]) * dims[0] + c[0]
-            })
-            .collect();
-        for &c in &idx {
-            count[c + 1] += 1;
-        }
-        for c in 0..ncell {
-            count[c + 1] += count[c];
-        }
-        let mut fill = count.clone();
-        let mut items = vec![0u32; points.len()];
-        for (i, &c) in idx.iter().enumerate() {
-            items[fill[c] as usize] = i as u32;
-            fill[c] += 1;
-        }
-        Grid {
-            lo,
-            cell,
-            dims,
-            start: count,
-            items,
-        }
-    }
-
-    /// Cell index range along axis `k` covering `[a, b]`, or None if it misses the grid.
-    fn range(&self, k: usize, a: f64, b: f64) -> Option<(usize, usize)> {
-        let top = self.lo[k] + self.cell[k] * self.dims[k] as f64;
-        if b < self.lo[k] || a > top {
-            return None;
-        }
-        let i0 = ((a - self.lo[k]) / self.cell[k]).floor().max(0.0) as usize;
-        let i1 =
-            (((b - self.lo[k]) / self.cell[k]).floor().max(0.0) as usize).min(self.dims[k] - 1);
-        Some((i0.min(self.dims[k] - 1), i1))
-    }
 }
 
 fn check_empty_spheres(f: &Frame, tets: &[[Image; 4]]) -> Result<(), String> {
@@ -198,58 +121,14 @@ fn check_empty_spheres(f: &Frame, tets: &[[Image; 4]]) -> Result<(), String> {
         let rv = [v[1], v[0], v[2], v[3]];
         let (c, r, err) = circumsphere(f, rv);
         let rr = r + 2.0 * err + 1e-9 * (r + 1.0);
-        // Image offsets whose translate of the sphere can meet the points.
-        let mut orange = [(0i32, 0i32); 3];
-        for k in 0..3 {
-            let l = f.len[k];
-            let top = grid.lo[k] + grid.cell[k] * grid.dims[k] as f64;
-            orange[k] = (
-                ((c[k] - rr - top) / l).floor() as i32,
-                ((c[k] + rr - grid.lo[k]) / l).ceil() as i32,
-            );
-        }
-        for ox in orange[0].0..=orange[0].1 {
-            for oy in orange[1].0..=orange[1].1 {
-                for oz in orange[2].0..=orange[2].1 {
-                    let o = [ox, oy, oz];
-                    let cs = [0, 1, 2].map(|k| c[k] - o[k] as f64 * f.len[k]);
-                    let Some(rx) = grid.range(0, cs[0] - rr, cs[0] + rr) else {
-                        continue;
-                    };
-                    let Some(ry) = grid.range(1, cs[1] - rr, cs[1] + rr) else {
-                        continue;
-                    };
-                    let Some(rz) = grid.range(2, cs[2] - rr, cs[2] + rr) else {
-                        continue;
-                    };
-                    for iz in rz.0..=rz.1 {
-                        for iy in ry.0..=ry.1 {
-                            for ix in rx.0..=rx.1 {
-                                let cell = (iz * grid.dims[1] + iy) * grid.dims[0] + ix;
-                                for &q in &grid.items
-                                    [grid.start[cell] as usize..grid.start[cell + 1] as usize]
-                                {
-                                    let im = (q, o);
-                                    if v.contains(&im) {
-                                        continue;
-                                    }
-                                    let p = f.base[q as usize];
-                                    let d2: f64 = (0..3).map(|k| (p[k] - cs[k]).powi(2)).sum();
-                                    if d2 > rr * rr {
-                                        continue;
-                                    }
-                                    if f.insphere_sos([rv[0], rv[1], rv[2], rv[3], im]) >= 0 {
-                                        return Err(format!(
-                                            "image {im:?} is inside the circumsphere of tetrahedron {t} {v:?}"
-                                        ));
-                                    }
-                                }
-                            }
-                        }
-                    }
-                }
+        grid.for_each_near(f, c, rr, |im| {
+            if v.contains(&im) || f.insphere_sos([rv[0], rv[1], rv[2], rv[3], im]) < 0 {
+                return Ok(());
             }
-        }
+            Err(format!(
+                "image {im:?} is inside the circumsphere of tetrahedron {t} {v:?}"
+            ))
+        })?;
     }
     Ok(())
 }

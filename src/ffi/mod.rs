@@ -74,6 +74,8 @@ pub struct epi_events {
     pub anoikis_removals: u64,
     /// Full rebuilds of the connectivity.
     pub rebuilds: u64,
+    /// Repairs of the connectivity by flips.
+    pub repairs: u64,
 }
 
 /// A user force. Called once per force evaluation with the current positions (`xyz`, 3n doubles), kinds
@@ -947,6 +949,7 @@ pub unsafe extern "C" fn epi_tissue_events(
             apoptotic_removals: e.apoptotic_removals,
             anoikis_removals: e.anoikis_removals,
             rebuilds: e.rebuilds,
+            repairs: e.repairs,
         };
         Ok(())
     })

@@ -8,6 +8,7 @@
 
 use rand::Rng;
 
+use crate::delaunay::UpdateOutcome;
 use crate::error::{Error, Result};
 use crate::geometry::Vec3;
 use crate::lifecycle::{daughter_positions, division_plane, region, Proliferation, Region};
@@ -23,8 +24,10 @@ pub struct EventCounts {
     /// Apoptotic cells removed at the end of apoptosis.
     pub apoptotic_removals: u64,
     pub anoikis_removals: u64,
-    /// Full connectivity rebuilds (after topology changes, or when a move broke the Delaunay property).
+    /// Full connectivity rebuilds (after topology changes, or when flips could not repair a move).
     pub rebuilds: u64,
+    /// Moves after which the connectivity was repaired by flips.
+    pub repairs: u64,
 }
 
 /// What the event stage of one step decided, on the indices at the start of the step.
@@ -86,8 +89,17 @@ impl Model {
 
     /// Connectivity update, forces, move, boundary conditions, time. Changes nothing unless it succeeds.
     fn move_nodes(&mut self) -> Result<()> {
-        if self.conn_stale || !self.conn.is_delaunay(self.tissue.positions()) {
+        if self.conn_stale {
             self.rebuild()?;
+        } else {
+            match self
+                .conn
+                .refresh(self.tissue.positions(), self.tissue.kinds())?
+            {
+                UpdateOutcome::Kept => {}
+                UpdateOutcome::Repaired { .. } => self.events.repairs += 1,
+                UpdateOutcome::Rebuilt(_) => self.events.rebuilds += 1,
+            }
         }
         let n = self.tissue.len();
         let mut f = std::mem::take(&mut self.force_buf);

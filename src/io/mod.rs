@@ -1,3 +1,4 @@
 //! Output formats. VTK for ParaView; CSV time series and checkpoints arrive with the simulation.
 
+pub mod plot;
 pub mod vtk;

@@ -114,7 +114,7 @@ pub fn build_model(scene: &Scene, v: &Variant, seed: u64) -> Result<Model> {
 }
 
 /// The CSV header of a time series.
-pub const CSV_HEADER: &str = "t,mean_G,mean_abs_G,spring_energy,bending_energy,ghost,stromal,epithelial,proliferative,differentiated,apoptotic,epithelial_z_range,divisions,apoptosis_onsets,apoptotic_removals,anoikis_removals,rebuilds";
+pub const CSV_HEADER: &str = "t,mean_G,mean_abs_G,spring_energy,bending_energy,ghost,stromal,epithelial,proliferative,differentiated,apoptotic,epithelial_z_range,divisions,apoptosis_onsets,apoptotic_removals,anoikis_removals,rebuilds,repairs";
 
 /// Renders samples as CSV (full precision, so that files can be compared bit for bit).
 pub fn csv(samples: &[Sample]) -> String {
@@ -125,7 +125,7 @@ pub fn csv(samples: &[Sample]) -> String {
         let e = &x.events;
         let _ = writeln!(
             s,
-            "{},{:e},{:e},{:e},{:e},{},{},{},{},{},{},{:e},{},{},{},{},{}",
+            "{},{:e},{:e},{:e},{:e},{},{},{},{},{},{},{:e},{},{},{},{},{},{}",
             x.t,
             x.mean_g,
             x.mean_abs_g,
@@ -142,7 +142,8 @@ pub fn csv(samples: &[Sample]) -> String {
             e.apoptosis_onsets,
             e.apoptotic_removals,
             e.anoikis_removals,
-            e.rebuilds
+            e.rebuilds,
+            e.repairs
         );
     }
     s
