@@ -50,6 +50,18 @@ impl Connectivity {
         bbox: PeriodicBox,
         z_gap: f64,
     ) -> Result<Connectivity> {
+        Self::build_with_period(pos, kinds, bbox, z_gap, None)
+    }
+
+    /// As [`Connectivity::build`], with an explicit z period of the triangulation's 3-torus (restoring a
+    /// checkpoint rebuilds the same triangulation).
+    pub fn build_with_period(
+        pos: &[Vec3],
+        kinds: &[Kind],
+        bbox: PeriodicBox,
+        z_gap: f64,
+        lz: Option<f64>,
+    ) -> Result<Connectivity> {
         if pos.len() != kinds.len() {
             return Err(Error::invalid(format!(
                 "{} positions for {} kinds",
@@ -64,7 +76,7 @@ impl Connectivity {
             wrapped.push(w);
             wrap_shift.push(s);
         }
-        let tri = PeriodicDelaunay::build_with(&wrapped, bbox, &Options { gap: z_gap })
+        let tri = PeriodicDelaunay::build_with(&wrapped, bbox, &Options { gap: z_gap, lz })
             .map_err(geometry_error)?;
         let tri_edges = tri.periodic_edges();
         let tri_surface = epithelial_surface(&tri, kinds);
@@ -229,6 +241,7 @@ impl Connectivity {
 pub fn epithelial_surface(tri: &PeriodicDelaunay, kinds: &[Kind]) -> Vec<PeriodicTriangle> {
     let kind = |im: &Image| kinds[im.0 as usize];
     let mut found: Vec<([Image; 3], PeriodicTriangle)> = Vec::new();
+    // (Images are compared as (node, offset): the key order of the symbolic perturbation.)
     for f in tri.faces() {
         if kind(&f.opposite) != Kind::Stromal
             || !f.vertices.iter().all(|v| kind(v) == Kind::Epithelial)
@@ -239,10 +252,18 @@ pub fn epithelial_surface(tri: &PeriodicDelaunay, kinds: &[Kind]) -> Vec<Periodi
         if f.vertices.iter().any(|v| v.1[2] != z0) {
             continue;
         }
-        // The face's normal points at the stromal vertex: reverse it so that it points away.
-        let oriented = [f.vertices[0], f.vertices[2], f.vertices[1]];
+        // The face's normal points at the stromal vertex: reverse it so that it points away, then rotate
+        // (keeping the orientation) so that the smallest (node, offset) comes first. The triangle is then
+        // the same whichever tetrahedron it was found from, so forces are summed in the same order on a
+        // maintained triangulation and on a fresh build of the same positions.
+        let mut oriented = [f.vertices[0], f.vertices[2], f.vertices[1]];
+        let first = (0..3)
+            .min_by(|&i, &j| oriented[i].cmp(&oriented[j]))
+            .unwrap_or(0);
+        oriented.rotate_left(first);
         let o = oriented[0].1;
-        let shift = oriented.map(|v| [v.1[0] - o[0], v.1[1] - o[1]]);
+        let oriented = oriented.map(|v| (v.0, [v.1[0] - o[0], v.1[1] - o[1], v.1[2] - o[2]]));
+        let shift = oriented.map(|v| [v.1[0], v.1[1]]);
         let tri = PeriodicTriangle {
             v: oriented.map(|v| v.0),
             shift,
@@ -256,7 +277,12 @@ pub fn epithelial_surface(tri: &PeriodicDelaunay, kinds: &[Kind]) -> Vec<Periodi
         }
         found.push((key, tri));
     }
-    found.sort_by(|a, b| a.0.cmp(&b.0));
+    // A triangle with stromal tetrahedra on both sides is found twice, once per orientation: keep the
+    // smaller, so the choice does not depend on the order of the tetrahedra.
+    found.sort_by(|a, b| {
+        a.0.cmp(&b.0)
+            .then_with(|| (a.1.v, a.1.shift).cmp(&(b.1.v, b.1.shift)))
+    });
     found.dedup_by(|a, b| a.0 == b.0);
     found.into_iter().map(|(_, t)| t).collect()
 }

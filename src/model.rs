@@ -59,7 +59,11 @@ impl Model {
     /// Builds the connectivity of `tissue`.
     pub fn new(tissue: Tissue) -> Result<Model> {
         let conn = Self::connect(&tissue)?;
-        Ok(Model {
+        Ok(Self::new_with(tissue, conn))
+    }
+
+    fn new_with(tissue: Tissue, conn: Connectivity) -> Model {
+        Model {
             tissue,
             conn,
             ws: Workspace::default(),
@@ -71,7 +75,7 @@ impl Model {
             force_buf: Vec::new(),
             user_buf: Vec::new(),
             pos_buf: Vec::new(),
-        })
+        }
     }
 
     fn connect(t: &Tissue) -> Result<Connectivity> {
@@ -176,6 +180,66 @@ impl Model {
             })?;
         drop(self.user.remove(k));
         Ok(())
+    }
+
+    /// The complete state as checkpoint bytes (see `io::checkpoint`), with `user` bytes appended.
+    pub fn checkpoint(&self, user: Vec<u8>) -> Vec<u8> {
+        let o = &self.options;
+        let e = &self.events;
+        let extra = crate::io::checkpoint::Extra {
+            proliferation: o.turnover.proliferation,
+            renewal: o.turnover.renewal,
+            anoikis: o.turnover.anoikis,
+            density_death: o.turnover.density_death,
+            z_anchor: o.z_anchor,
+            pin_height: o.pin_height,
+            events: [
+                e.divisions,
+                e.apoptosis_onsets,
+                e.apoptotic_removals,
+                e.anoikis_removals,
+                e.rebuilds,
+                e.repairs,
+            ],
+            lz: self.conn.triangulation().lz(),
+            user,
+        };
+        crate::io::checkpoint::encode(&self.tissue.to_state(), &extra)
+    }
+
+    /// A model from checkpoint bytes, and the user bytes stored with it. The connectivity is rebuilt on the
+    /// same 3-torus, so stepping continues bit for bit.
+    pub fn restore(bytes: &[u8]) -> Result<(Model, Vec<u8>)> {
+        let (state, x) = crate::io::checkpoint::decode(bytes)?;
+        let tissue = Tissue::from_state(state)?;
+        let conn = Connectivity::build_with_period(
+            tissue.positions(),
+            tissue.kinds(),
+            tissue.periodic_box(),
+            tissue.params().z_gap,
+            Some(x.lz),
+        )?;
+        let mut m = Model::new_with(tissue, conn);
+        m.options = StepOptions {
+            turnover: Turnover {
+                proliferation: x.proliferation,
+                renewal: x.renewal,
+                anoikis: x.anoikis,
+                density_death: x.density_death,
+            },
+            pin_height: x.pin_height,
+            z_anchor: x.z_anchor,
+        };
+        let v = x.events;
+        m.events = EventCounts {
+            divisions: v[0],
+            apoptosis_onsets: v[1],
+            apoptotic_removals: v[2],
+            anoikis_removals: v[3],
+            rebuilds: v[4],
+            repairs: v[5],
+        };
+        Ok((m, x.user))
     }
 
     /// Event counts since creation.

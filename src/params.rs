@@ -167,6 +167,31 @@ impl Params {
         Ok(())
     }
 
+    /// Every named value in struct order, then the reserved space (for checkpoints).
+    pub fn to_values(&self) -> Vec<f64> {
+        let mut v: Vec<f64> = FIELDS.iter().map(|f| (f.2)(self)).collect();
+        v.extend_from_slice(&self.reserved);
+        v
+    }
+
+    /// The inverse of [`Params::to_values`], validated as a whole.
+    pub fn from_values(v: &[f64]) -> Result<Params> {
+        let mut p = DEFAULT_PARAMS;
+        if v.len() != FIELDS.len() + p.reserved.len() {
+            return Err(Error::invalid(format!(
+                "{} parameter values, expected {}",
+                v.len(),
+                FIELDS.len() + p.reserved.len()
+            )));
+        }
+        for (f, &x) in FIELDS.iter().zip(v) {
+            (f.3)(&mut p, x);
+        }
+        p.reserved.copy_from_slice(&v[FIELDS.len()..]);
+        p.validate()?;
+        Ok(p)
+    }
+
     /// Checks every field: finite, within its domain, and the cross-field rules
     /// (`cycle_min <= cycle_max`, `z_gap > cutoff`, reserved space zero).
     pub fn validate(&self) -> Result<()> {

@@ -97,6 +97,28 @@ pub struct Daughter {
     pub cycle: f64,
 }
 
+/// Every field of a tissue, as plain data (checkpoints).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TissueState {
+    pub params: Params,
+    pub bbox: PeriodicBox,
+    pub steps: u64,
+    pub time: f64,
+    pub pos: Vec<Vec3>,
+    pub kind: Vec<Kind>,
+    pub id: Vec<u64>,
+    pub next_id: u64,
+    pub state: Vec<CellState>,
+    pub age: Vec<f64>,
+    pub apoptosis_start: Vec<f64>,
+    pub sister: Vec<u64>,
+    pub cycle: Vec<f64>,
+    pub progress: Vec<f64>,
+    pub rng_seed: [u8; 32],
+    pub rng_stream: u64,
+    pub rng_word_pos: u128,
+}
+
 /// Checks that every coordinate is finite and that `(x, y)` lies in the box; names `arg`, the node and the value.
 pub(crate) fn check_positions(
     pos: &[Vec3],
@@ -348,6 +370,72 @@ impl Tissue {
         check_positions(pos, &self.bbox, "xyz", false)?;
         self.pos.copy_from_slice(pos);
         Ok(())
+    }
+
+    /// Every field, as plain data.
+    pub fn to_state(&self) -> TissueState {
+        TissueState {
+            params: self.params,
+            bbox: self.bbox,
+            steps: self.steps,
+            time: self.time,
+            pos: self.pos.clone(),
+            kind: self.kind.clone(),
+            id: self.id.clone(),
+            next_id: self.next_id,
+            state: self.state.clone(),
+            age: self.age.clone(),
+            apoptosis_start: self.apoptosis_start.clone(),
+            sister: self.sister.clone(),
+            cycle: self.cycle.clone(),
+            progress: self.progress.clone(),
+            rng_seed: self.rng.get_seed(),
+            rng_stream: self.rng.get_stream(),
+            rng_word_pos: self.rng.get_word_pos(),
+        }
+    }
+
+    /// A tissue from plain data, checked: lengths agree, positions finite and in the box, parameters valid.
+    pub fn from_state(s: TissueState) -> Result<Tissue> {
+        s.params.validate()?;
+        check_box(s.bbox.lx, s.bbox.ly)?;
+        let n = s.pos.len();
+        let lens = [
+            s.kind.len(),
+            s.id.len(),
+            s.state.len(),
+            s.age.len(),
+            s.apoptosis_start.len(),
+            s.sister.len(),
+            s.cycle.len(),
+            s.progress.len(),
+        ];
+        if n == 0 || lens.iter().any(|&l| l != n) {
+            return Err(Error::invalid(format!(
+                "tissue state arrays disagree in length: {n} positions, {lens:?}"
+            )));
+        }
+        check_positions(&s.pos, &s.bbox, "positions", true)?;
+        let mut rng = ChaCha8Rng::from_seed(s.rng_seed);
+        rng.set_stream(s.rng_stream);
+        rng.set_word_pos(s.rng_word_pos);
+        Ok(Tissue {
+            params: s.params,
+            bbox: s.bbox,
+            time: s.time,
+            pos: s.pos,
+            kind: s.kind,
+            id: s.id,
+            next_id: s.next_id,
+            steps: s.steps,
+            state: s.state,
+            age: s.age,
+            apoptosis_start: s.apoptosis_start,
+            sister: s.sister,
+            cycle: s.cycle,
+            progress: s.progress,
+            rng,
+        })
     }
 
     /// Counts of nodes by kind: `[ghost, stromal, epithelial]`.

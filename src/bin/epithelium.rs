@@ -2,6 +2,7 @@
 //!
 //! ```text
 //! epithelium run SCENE.toml --out DIR [--realisations N] [--seed S] [--duration H] [--threads T] [--no-frames]
+//!                [--checkpoint-every H] [--resume]
 //! epithelium lattice --size NX,NY,NZ,NG [--perturb A] [--seed S] --out FILE.vtu
 //! ```
 
@@ -15,6 +16,7 @@ use epithelium::{new_lattice, LatticeSize, Params};
 
 const USAGE: &str = "usage:
   epithelium run SCENE.toml --out DIR [--realisations N] [--seed S] [--duration H] [--threads T] [--no-frames]
+                 [--checkpoint-every H] [--resume]
   epithelium lattice --size NX,NY,NZ,NG [--perturb A] [--seed S] --out FILE.vtu";
 
 /// Flags of a command: `--name value` pairs and bare switches.
@@ -156,7 +158,16 @@ fn cmd_run(args: &[String]) -> Result<String, String> {
         frames: !f.switches.iter().any(|s| s == "--no-frames"),
         progress: true,
         threads,
+        checkpoint_every: f.parse("--checkpoint-every", "a number of hours")?,
+        resume: f.switches.iter().any(|s| s == "--resume"),
     };
+    if let Some(h) = cfg.checkpoint_every {
+        if !(h.is_finite() && h > 0.0) {
+            return Err(format!(
+                "`--checkpoint-every` = {h} must be a positive number of hours"
+            ));
+        }
+    }
     std::fs::create_dir_all(&out).map_err(|e| format!("cannot create `{}`: {e}", out.display()))?;
     let start = std::time::Instant::now();
     eprintln!(
@@ -167,7 +178,7 @@ fn cmd_run(args: &[String]) -> Result<String, String> {
     );
     let res = run_scene(&scene, &cfg).map_err(|e| e.to_string())?;
     let mut msg = format!(
-        "ran {} realisations of `{}` in {:.1} s; wrote {}/summary.csv and per-realisation CSV",
+        "ran {} realisations of `{}` in {:.1} s; wrote {}/curvature.png, summary.csv and per-realisation CSV",
         res.realisations.len(),
         scene.name,
         start.elapsed().as_secs_f64(),

@@ -445,7 +445,10 @@ pub(crate) fn build(
 ) -> Result<PeriodicDelaunay, DelaunayError> {
     let (zmin, zmax) = check_input(points, pbox, options)?;
     let n = points.len();
-    let lz = (zmax - zmin) + options.gap;
+    let (lz, gap) = match options.lz {
+        Some(l) if l.is_finite() && l > zmax - zmin => (l, l - (zmax - zmin)),
+        _ => ((zmax - zmin) + options.gap, options.gap),
+    };
     let f = Frame {
         base: points.to_vec(),
         len: [pbox.lx, pbox.ly, lz],
@@ -454,7 +457,7 @@ pub(crate) fn build(
     // Initial margin: the largest circumradii are those of the tetrahedra across the gap (about
     // gap / 2); certification measured needs of 1.4 to 2 spacings (xy) and 0.4 to 1.7 (z) for
     // uniform points and the lattice. Clustered points may need a second round.
-    let mxy = 0.5 * options.gap + 1.0 * spacing;
+    let mxy = 0.5 * gap + 1.0 * spacing;
     let mut m = [mxy, mxy, 1.8 * spacing];
     let lmax = pbox.lx.max(pbox.ly).max(lz);
     for round in 1..=MAX_ROUNDS {
@@ -466,7 +469,7 @@ pub(crate) fn build(
                 m = m2;
             }
             Round::Certified(tets, adj) => {
-                match finish(&f, n, zmin, options.gap, tets, adj, m, round) {
+                match finish(&f, n, zmin, gap, tets, adj, m, round) {
                     // An open face: a periodic tetrahedron whose circumsphere leaves the cloud
                     // region is missing. Grow the margin and rebuild.
                     Err(DelaunayError::Failed { .. }) if round < MAX_ROUNDS => {

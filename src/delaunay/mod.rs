@@ -57,11 +57,14 @@ pub type Offset = [i32; 3];
 pub struct Options {
     /// Empty gap added to the z range to make the z period: `lz = (zmax - zmin) + gap`. Must be > 0.
     pub gap: f64,
+    /// An explicit z period (used when it exceeds the z range; the effective gap is then
+    /// `lz - (zmax - zmin)`): restoring a checkpoint rebuilds the very same 3-torus.
+    pub lz: Option<f64>,
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Options { gap: 3.0 }
+        Options { gap: 3.0, lz: None }
     }
 }
 

@@ -596,7 +596,7 @@ fn every_error_path_returns_its_variant() {
         "{e}"
     );
     for gap in [0.0, -1.0, f64::INFINITY] {
-        let e = PeriodicDelaunay::build_with(&ok, b, &Options { gap }).unwrap_err();
+        let e = PeriodicDelaunay::build_with(&ok, b, &Options { gap, lz: None }).unwrap_err();
         assert_eq!(e, DelaunayError::InvalidGap { gap });
         assert!(e.to_string().contains(&gap.to_string()), "{e}");
     }
@@ -718,7 +718,7 @@ fn validate_catches_corruption() {
 // Update.
 
 fn fresh_edges(pts: &[Vec3], b: PeriodicBox, gap: f64) -> (Vec<Edge>, f64) {
-    let t = PeriodicDelaunay::build_with(pts, b, &Options { gap }).unwrap();
+    let t = PeriodicDelaunay::build_with(pts, b, &Options { gap, lz: None }).unwrap();
     (t.edges().to_vec(), t.lz())
 }
 
@@ -874,7 +874,7 @@ fn update_from_the_degenerate_lattice() {
         } else {
             lz - zr
         };
-        let fresh = PeriodicDelaunay::build_with(&new, b, &Options { gap }).unwrap();
+        let fresh = PeriodicDelaunay::build_with(&new, b, &Options { gap, lz: None }).unwrap();
         assert_eq!(fresh.edges(), t.edges(), "amplitude {amp}: {out:?}");
         outcomes.push((amp, out));
     }
@@ -1009,8 +1009,15 @@ fn stress_updates() {
                 .unwrap_or_else(|e| panic!("seed {seed} step {step}: {e}"));
             let zr = new.iter().map(|p| p[2]).fold(f64::NEG_INFINITY, f64::max)
                 - new.iter().map(|p| p[2]).fold(f64::INFINITY, f64::min);
-            let fresh =
-                PeriodicDelaunay::build_with(&new, b, &Options { gap: t.lz() - zr }).unwrap();
+            let fresh = PeriodicDelaunay::build_with(
+                &new,
+                b,
+                &Options {
+                    gap: t.lz() - zr,
+                    lz: None,
+                },
+            )
+            .unwrap();
             if fresh.lz() == t.lz() {
                 assert_eq!(fresh.edges(), t.edges(), "seed {seed} step {step}: {out:?}");
             }

@@ -93,7 +93,14 @@ impl PeriodicDelaunay {
             Ok(0) => Ok(UpdateOutcome::Kept),
             Ok(flips) => Ok(UpdateOutcome::Repaired { flips }),
             Err(reason) => {
-                match PeriodicDelaunay::build_with(points, pbox, &Options { gap: self.gap }) {
+                match PeriodicDelaunay::build_with(
+                    points,
+                    pbox,
+                    &Options {
+                        gap: self.gap,
+                        lz: None,
+                    },
+                ) {
                     Ok(t) => {
                         *self = t;
                         Ok(UpdateOutcome::Rebuilt(reason))
@@ -552,8 +559,14 @@ impl PeriodicDelaunay {
     pub fn insert(&mut self, point: Vec3) -> Result<u32, DelaunayError> {
         let mut pts = self.positions.clone();
         pts.push(point);
-        let t =
-            PeriodicDelaunay::build_with(&pts, self.periodic_box(), &Options { gap: self.gap })?;
+        let t = PeriodicDelaunay::build_with(
+            &pts,
+            self.periodic_box(),
+            &Options {
+                gap: self.gap,
+                lz: None,
+            },
+        )?;
         *self = t;
         Ok((self.n - 1) as u32)
     }
@@ -567,8 +580,14 @@ impl PeriodicDelaunay {
         }
         let mut pts = self.positions.clone();
         pts.swap_remove(node as usize);
-        let t =
-            PeriodicDelaunay::build_with(&pts, self.periodic_box(), &Options { gap: self.gap })?;
+        let t = PeriodicDelaunay::build_with(
+            &pts,
+            self.periodic_box(),
+            &Options {
+                gap: self.gap,
+                lz: None,
+            },
+        )?;
         *self = t;
         Ok(())
     }

@@ -56,6 +56,10 @@ pub struct RunConfig {
     /// Print progress to stderr.
     pub progress: bool,
     pub threads: usize,
+    /// Write `r<k>.ckpt` beside each CSV every this many hours (None: never).
+    pub checkpoint_every: Option<f64>,
+    /// Continue each realisation from its checkpoint where one exists.
+    pub resume: bool,
 }
 
 /// Takes a sample of the model's current state.
@@ -149,6 +153,39 @@ pub fn csv(samples: &[Sample]) -> String {
     s
 }
 
+/// Parses what [`csv`] wrote (exactly: every number is printed in its shortest round-trip form).
+pub fn parse_csv(text: &str) -> Result<Vec<Sample>> {
+    let bad = |l: usize| Error::Io(format!("time series line {l} is malformed"));
+    let mut out = Vec::new();
+    for (l, line) in text.lines().enumerate().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() != 18 {
+            return Err(bad(l + 1));
+        }
+        let x = |i: usize| f[i].parse::<f64>().map_err(|_| bad(l + 1));
+        let u = |i: usize| f[i].parse::<u64>().map_err(|_| bad(l + 1));
+        out.push(Sample {
+            t: x(0)?,
+            mean_g: x(1)?,
+            mean_abs_g: x(2)?,
+            spring: x(3)?,
+            bending: x(4)?,
+            kinds: [u(5)? as usize, u(6)? as usize, u(7)? as usize],
+            states: [u(8)? as usize, u(9)? as usize, u(10)? as usize],
+            z_range: x(11)?,
+            events: EventCounts {
+                divisions: u(12)?,
+                apoptosis_onsets: u(13)?,
+                apoptotic_removals: u(14)?,
+                anoikis_removals: u(15)?,
+                rebuilds: u(16)?,
+                repairs: u(17)?,
+            },
+        });
+    }
+    Ok(out)
+}
+
 /// Writes the current state as a `.vtu` frame: nodes with kind, state, id, G, A; the `S^E` triangles.
 pub fn write_frame(m: &Model, path: &Path) -> Result<()> {
     let n = m.len();
@@ -192,6 +229,7 @@ fn pvd(frames: &[(f64, String)]) -> String {
 }
 
 /// Runs one realisation, sampling every `sample_every` hours; writes frames when `frames_dir` is given.
+#[allow(clippy::too_many_arguments)]
 pub fn run_realisation(
     scene: &Scene,
     v: &Variant,
@@ -199,18 +237,41 @@ pub fn run_realisation(
     seed: u64,
     duration: f64,
     frames_dir: Option<&Path>,
+    checkpoint: Option<(&Path, u64, bool)>,
     mut progress: impl FnMut(f64),
 ) -> Result<Realisation> {
-    let mut m = build_model(scene, v, seed)?;
     let dt = v.params.dt;
     let steps_total = (duration / dt).round() as u64;
     let every = ((scene.sample_every / dt).round() as u64).max(1);
+    // Resume: the model and the samples so far from the checkpoint.
+    let resumed = match checkpoint {
+        Some((path, _, true)) if path.exists() => {
+            let bytes =
+                std::fs::read(path).map_err(|e| Error::Io(format!("{}: {e}", path.display())))?;
+            let (m, user) = Model::restore(&bytes)
+                .map_err(|e| Error::Io(format!("{}: {e}", path.display())))?;
+            let text = String::from_utf8(user)
+                .map_err(|_| Error::Io(format!("{}: samples are not text", path.display())))?;
+            Some((m, parse_csv(&text)?))
+        }
+        _ => None,
+    };
+    let (mut m, mut samples, mut done) = match resumed {
+        Some((m, samples)) => {
+            let done = m.tissue().steps();
+            (m, samples, done)
+        }
+        None => {
+            let mut m = build_model(scene, v, seed)?;
+            let first = sample(&mut m)?;
+            (m, vec![first], 0)
+        }
+    };
     let frame_every = if scene.frame_every > 0.0 {
         ((scene.frame_every / dt).round() as u64).max(1)
     } else {
         0
     };
-    let mut samples = vec![sample(&mut m)?];
     let mut frames = Vec::new();
     let frame = |m: &Model, step: u64, frames: &mut Vec<(f64, String)>| -> Result<()> {
         if let Some(dir) = frames_dir {
@@ -222,14 +283,18 @@ pub fn run_realisation(
         }
         Ok(())
     };
-    frame(&m, 0, &mut frames)?;
-    let mut done = 0;
+    frame(&m, done, &mut frames)?;
     while done < steps_total {
         let k = every.min(steps_total - done);
         m.step(k)?;
         done += k;
         samples.push(sample(&mut m)?);
         frame(&m, done, &mut frames)?;
+        if let Some((path, ck_every, _)) = checkpoint {
+            if ck_every > 0 && done % ck_every == 0 && done < steps_total {
+                write_atomic(path, &m.checkpoint(csv(&samples).into_bytes()))?;
+            }
+        }
         progress(done as f64 / steps_total as f64);
     }
     if let Some(dir) = frames_dir {
@@ -337,7 +402,14 @@ pub fn run_scene(scene: &Scene, cfg: &RunConfig) -> Result<SceneResult> {
                 let (v, k, dir) = &jobs[j];
                 let frames = (cfg.frames && *k == 0 && scene.frame_every > 0.0).then(|| dir.join("r0"));
                 let mut last = std::time::Instant::now();
-                let r = run_realisation(scene, v, *k, seed0 + *k as u64, duration, frames.as_deref(), |f| {
+                let ckpt = dir.join(format!("r{k}.ckpt"));
+                let ck_steps = cfg.checkpoint_every.map(|h| {
+                    let dt = v.params.dt;
+                    let every = ((scene.sample_every / dt).round() as u64).max(1);
+                    (((h / dt).round() as u64).max(1)).div_ceil(every) * every
+                });
+                let ck = (cfg.checkpoint_every.is_some() || cfg.resume).then(|| (ckpt.as_path(), ck_steps.unwrap_or(0), cfg.resume));
+                let r = run_realisation(scene, v, *k, seed0 + *k as u64, duration, frames.as_deref(), ck, |f| {
                     if cfg.progress && last.elapsed().as_secs_f64() > 2.0 {
                         last = std::time::Instant::now();
                         let done = finished.load(std::sync::atomic::Ordering::SeqCst);
@@ -372,6 +444,7 @@ pub fn run_scene(scene: &Scene, cfg: &RunConfig) -> Result<SceneResult> {
         realisations: out,
     };
     write_summary(&res, &cfg.out)?;
+    crate::scene::figures::write_curvature_figure(&res, &cfg.out)?;
     Ok(res)
 }
 

@@ -1,0 +1,247 @@
+//! The paper's scenes, shortened where the full run is too slow for the test suite, against the figures'
+//! claims; the command-line program end to end.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use epithelium::scene::file::Scene;
+use epithelium::scene::run::{run_scene, RunConfig, SceneResult};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn scene(name: &str) -> Scene {
+    Scene::load(&root().join("scenes").join(format!("{name}.toml"))).unwrap()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("epithelium-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(s: &Scene, out: &PathBuf, realisations: u32, duration: f64) -> SceneResult {
+    let cfg = RunConfig {
+        out: out.clone(),
+        realisations: Some(realisations),
+        seed: None,
+        duration: Some(duration),
+        frames: false,
+        progress: false,
+        threads: 2,
+        checkpoint_every: None,
+        resume: false,
+    };
+    run_scene(s, &cfg).unwrap()
+}
+
+#[test]
+fn shipped_scenes_parse() {
+    let r = scene("relaxation");
+    assert_eq!((r.size.nx, r.size.ny, r.size.nz, r.size.ng), (8, 10, 2, 1));
+    assert_eq!(r.realisations, 20);
+    assert_eq!(r.perturb, [0.25; 3]);
+    let n = scene("renewing");
+    let names: Vec<_> = n.variants.iter().map(|v| v.name.as_str()).collect();
+    assert_eq!(names, ["base", "deformable"]);
+    assert_eq!(n.variants[0].params.beta, 0.0);
+    assert_eq!(n.variants[1].params.beta, 4.0);
+    let m = scene("migration");
+    assert_eq!((m.size.nx, m.size.ny, m.size.nz, m.size.ng), (12, 14, 3, 1));
+    assert!(m.variants.iter().any(|v| v.name == "fixed" && v.pin));
+    assert!(m
+        .variants
+        .iter()
+        .any(|v| v.name == "deformable" && !v.pin && v.z_anchor));
+}
+
+#[test]
+fn relaxation_mean_curvature_falls_tenfold() {
+    // 5 realisations, the first 0.5 h of the 2 h run (the full figure: the README's main command).
+    let out = scratch("relaxation");
+    let res = run(&scene("relaxation"), &out, 5, 0.5);
+    let rs = res.of("relaxation");
+    let mean_at =
+        |i: usize| rs.iter().map(|r| r.samples[i].mean_abs_g).sum::<f64>() / rs.len() as f64;
+    let last = rs[0].samples.len() - 1;
+    let (start, end) = (mean_at(0), mean_at(last));
+    eprintln!(
+        "relaxation: mean |G| {start:.3e} -> {end:.3e} ({:.0}-fold) over 5 realisations",
+        start / end
+    );
+    assert!(start > 0.3, "the perturbed sheet starts curved: {start}");
+    assert!(
+        end * 10.0 <= start,
+        "mean |G| fell only from {start} to {end}"
+    );
+    // The sheet flattens: the epithelial z range shrinks in most realisations.
+    let flatter = rs
+        .iter()
+        .filter(|r| r.samples[last].z_range < 0.6 * r.samples[0].z_range)
+        .count();
+    assert!(flatter >= 4, "only {flatter} of 5 realisations flattened");
+    assert!(out.join("curvature.png").exists() && out.join("summary.csv").exists());
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn same_seed_same_csv_bit_for_bit() {
+    let s = scene("relaxation");
+    let (a, b) = (scratch("det-a"), scratch("det-b"));
+    run(&s, &a, 2, 0.05);
+    run(&s, &b, 2, 0.05);
+    for k in 0..2 {
+        let f = format!("relaxation/r{k}.csv");
+        assert_eq!(
+            std::fs::read(a.join(&f)).unwrap(),
+            std::fs::read(b.join(&f)).unwrap(),
+            "{f}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&a);
+    let _ = std::fs::remove_dir_all(&b);
+}
+
+#[test]
+#[ignore = "known failure, see the issue 5 note: holes open in S^E near apoptotic cells and the deformable sheet tears after about 1.5 h"]
+fn renewing_deformable_stays_flatter_than_base_and_keeps_its_count() {
+    let out = scratch("renewing");
+    let res = run(&scene("renewing"), &out, 1, 14.0);
+    let mean = |v: &str| {
+        let r = &res.of(v)[0];
+        let w: Vec<f64> = r
+            .samples
+            .iter()
+            .filter(|s| s.t >= 12.0)
+            .map(|s| s.mean_abs_g)
+            .collect();
+        w.iter().sum::<f64>() / w.len() as f64
+    };
+    assert!(mean("deformable") * 10.0 <= mean("base"));
+    let r = &res.of("deformable")[0];
+    let e0 = r.samples[0].kinds[2] as f64;
+    assert!(r
+        .samples
+        .iter()
+        .all(|s| (s.kinds[2] as f64 - e0).abs() <= 0.1 * e0));
+}
+
+#[test]
+fn command_line_run_writes_csv_vtk_and_figure() {
+    let out = scratch("cli");
+    let exe = env!("CARGO_BIN_EXE_epithelium");
+    let o = Command::new(exe)
+        .args([
+            "run",
+            root().join("scenes/relaxation.toml").to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(["--realisations", "2", "--duration", "0.1", "--threads", "1"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("curvature.png"), "{stdout}");
+    for f in [
+        "curvature.png",
+        "summary.csv",
+        "relaxation/r0.csv",
+        "relaxation/r1.csv",
+        "relaxation/r0/frames.pvd",
+    ] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let pvd = std::fs::read_to_string(out.join("relaxation/r0/frames.pvd")).unwrap();
+    assert_eq!(
+        pvd.matches("<DataSet").count(),
+        3,
+        "frames at 0, 0.05, 0.1 h: {pvd}"
+    );
+    let frame = std::fs::read_to_string(out.join("relaxation/r0/frames/frame_000000.vtu")).unwrap();
+    for name in ["kind", "state", "id", "\"G\"", "\"A\""] {
+        assert!(frame.contains(name), "frame lacks {name}");
+    }
+    let csv = std::fs::read_to_string(out.join("relaxation/r0.csv")).unwrap();
+    assert_eq!(
+        csv.lines().count(),
+        1 + 11,
+        "header and 11 samples at 0.01 h"
+    );
+    assert!(csv.starts_with("t,mean_G,mean_abs_G"));
+    // Malformed input: a clear error naming the file and the key, exit status 2, nothing run.
+    let bad = out.join("bad.toml");
+    std::fs::write(
+        &bad,
+        "name = \"x\"\n[lattice]\nsize = [8, 9, 2, 1]\n[run]\nduration = 1.0\n",
+    )
+    .unwrap();
+    let o = Command::new(exe)
+        .args([
+            "run",
+            bad.to_str().unwrap(),
+            "--out",
+            out.join("b").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("bad.toml") && err.contains("lattice.size") && err.contains("`ny` = 9"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn resumed_run_continues_bit_for_bit() {
+    // Uninterrupted 0.3 h against: 0.15 h with a checkpoint every 0.05 h, then --resume to 0.3 h.
+    // The renewing rules are on so that the random stream, divisions and apoptosis are part of the state.
+    let mut s = scene("renewing");
+    s.variants.retain(|v| v.name == "deformable");
+    s.sample_every = 0.01;
+    let (a, b) = (scratch("ck-a"), scratch("ck-b"));
+    let mut cfg = RunConfig {
+        out: a.clone(),
+        realisations: Some(1),
+        seed: None,
+        duration: Some(0.3),
+        frames: false,
+        progress: false,
+        threads: 1,
+        checkpoint_every: None,
+        resume: false,
+    };
+    run_scene(&s, &cfg).unwrap();
+    cfg.out = b.clone();
+    cfg.duration = Some(0.15);
+    cfg.checkpoint_every = Some(0.05);
+    run_scene(&s, &cfg).unwrap();
+    assert!(b.join("deformable/r0.ckpt").exists());
+    cfg.duration = Some(0.3);
+    cfg.resume = true;
+    let res = run_scene(&s, &cfg).unwrap();
+    assert!(
+        res.realisations[0].samples[30].events.divisions > 0,
+        "the window has divisions"
+    );
+    let f = "deformable/r0.csv";
+    assert_eq!(
+        std::fs::read_to_string(a.join(f)).unwrap(),
+        std::fs::read_to_string(b.join(f)).unwrap()
+    );
+    // A corrupted checkpoint is refused with a clear message; nothing is overwritten.
+    let ck = b.join("deformable/r0.ckpt");
+    let mut bytes = std::fs::read(&ck).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0xff;
+    std::fs::write(&ck, &bytes).unwrap();
+    let err = run_scene(&s, &cfg).unwrap_err().to_string();
+    assert!(err.contains("r0.ckpt") && err.contains("checksum"), "{err}");
+    assert_eq!(std::fs::read(&ck).unwrap(), bytes);
+    let _ = std::fs::remove_dir_all(&a);
+    let _ = std::fs::remove_dir_all(&b);
+}
