@@ -144,6 +144,20 @@ fn boundary(func: &str, f: impl FnOnce() -> Result<()>) -> epi_status {
     }
 }
 
+/// The panic boundary of the calls that return a value instead of a status: a caught panic gives `fallback`
+/// and records the message as the thread's last error.
+fn guard<T>(func: &str, fallback: T, f: impl FnOnce() -> T) -> T {
+    match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(v) => v,
+        Err(_) => {
+            set_last_error(format!(
+                "{func}: internal error (panic caught at the C boundary)"
+            ));
+            fallback
+        }
+    }
+}
+
 // ---- pointer conversions: the only unsafe code of the crate -------------------------------------------
 
 unsafe fn model_ref<'a>(t: *const epi_tissue) -> Result<&'a Model> {
@@ -277,9 +291,11 @@ pub extern "C" fn epi_status_name(status: epi_status) -> *const c_char {
 /// Fills `*out` with every model parameter at the paper's value (MODEL.md). NULL is a no-op.
 #[no_mangle]
 pub unsafe extern "C" fn epi_params_default(out: *mut Params) {
-    if let Some(p) = out.as_mut() {
-        *p = DEFAULT_PARAMS;
-    }
+    guard("epi_params_default", (), || {
+        if let Some(p) = out.as_mut() {
+            *p = DEFAULT_PARAMS;
+        }
+    })
 }
 
 /// Sets parameter `name` (a field name of `epi_params`, e.g. "k", "beta", "dt") to `value`. Unknown names,
@@ -316,7 +332,7 @@ pub unsafe extern "C" fn epi_params_get(
 /// Number of named parameters.
 #[no_mangle]
 pub extern "C" fn epi_params_count() -> usize {
-    Params::names().count()
+    guard("epi_params_count", 0, || Params::names().count())
 }
 
 /// Name of parameter `index` (0 .. epi_params_count()), a static string; NULL past the end.
@@ -407,7 +423,7 @@ pub unsafe extern "C" fn epi_tissue_new(
 #[no_mangle]
 pub unsafe extern "C" fn epi_tissue_free(t: *mut epi_tissue) {
     if !t.is_null() {
-        drop(Box::from_raw(t));
+        guard("epi_tissue_free", (), || drop(Box::from_raw(t)));
     }
 }
 
@@ -416,7 +432,9 @@ pub unsafe extern "C" fn epi_tissue_free(t: *mut epi_tissue) {
 /// Number of nodes, ghosts included (0 for NULL).
 #[no_mangle]
 pub unsafe extern "C" fn epi_tissue_len(t: *const epi_tissue) -> usize {
-    t.as_ref().map_or(0, |h| h.inner.tissue().len())
+    guard("epi_tissue_len", 0, || {
+        t.as_ref().map_or(0, |h| h.inner.tissue().len())
+    })
 }
 
 /// The tissue's time (h).
@@ -678,6 +696,34 @@ mod tests {
                 .to_string_lossy()
                 .into_owned()
         }
+    }
+
+    #[test]
+    fn last_error_is_per_thread() {
+        unsafe {
+            let mut t: *mut epi_tissue = std::ptr::null_mut();
+            assert_eq!(
+                epi_tissue_new_lattice(8, 7, 2, 1, std::ptr::null(), std::ptr::null(), 1, &mut t),
+                EPI_ERR_INVALID_ARGUMENT
+            );
+        }
+        let mine = last();
+        assert!(mine.contains("`ny` = 7"), "{mine}");
+        let theirs = std::thread::spawn(|| {
+            let before = last();
+            let s = unsafe { epi_params_set(std::ptr::null_mut(), std::ptr::null(), 0.0) };
+            (before, s, last())
+        })
+        .join()
+        .unwrap();
+        assert_eq!(theirs.0, "", "a new thread starts with no message");
+        assert_eq!(theirs.1, EPI_ERR_NULL);
+        assert!(theirs.2.contains("`p`"), "{}", theirs.2);
+        assert_eq!(
+            last(),
+            mine,
+            "another thread's failure left this thread's message alone"
+        );
     }
 
     #[test]
