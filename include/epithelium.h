@@ -201,7 +201,7 @@ typedef int32_t (*epi_force_fn)(void *user,
                                 double *fxyz);
 
 /**
- * Counts of events since the tissue was created.
+ * Counts of events since creation (`epi_events` in the C ABI).
  */
 typedef struct {
   uint64_t divisions;
@@ -215,11 +215,11 @@ typedef struct {
   uint64_t apoptotic_removals;
   uint64_t anoikis_removals;
   /**
-   * Full rebuilds of the connectivity.
+   * Full connectivity rebuilds (after topology changes, or when flips could not repair a move).
    */
   uint64_t rebuilds;
   /**
-   * Repairs of the connectivity by flips.
+   * Moves after which the connectivity was repaired by flips.
    */
   uint64_t repairs;
 } epi_events;

@@ -16,6 +16,7 @@ use std::sync::OnceLock;
 
 use crate::error::{Error, Result};
 use crate::geometry::{PeriodicBox, Vec3};
+use crate::integrate::EventCounts;
 use crate::lifecycle::Proliferation;
 use crate::model::{Model, StepOptions};
 use crate::params::{Params, DEFAULT_PARAMS};
@@ -61,22 +62,6 @@ pub const EPI_PROLIFERATIVE: i32 = 0;
 pub const EPI_DIFFERENTIATED: i32 = 1;
 /// Cell state: dying (removed `apoptosis_duration` after onset).
 pub const EPI_APOPTOTIC: i32 = 2;
-
-/// Counts of events since the tissue was created.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default)]
-pub struct epi_events {
-    pub divisions: u64,
-    /// Cells that entered apoptosis (renewal and density-dependent death).
-    pub apoptosis_onsets: u64,
-    /// Apoptotic cells removed at the end of apoptosis.
-    pub apoptotic_removals: u64,
-    pub anoikis_removals: u64,
-    /// Full rebuilds of the connectivity.
-    pub rebuilds: u64,
-    /// Repairs of the connectivity by flips.
-    pub repairs: u64,
-}
 
 /// A user force. Called once per force evaluation with the current positions (`xyz`, 3n doubles), kinds
 /// and time; writes 3n doubles into `fxyz` (zeroed before the call), which are added to the model forces.
@@ -984,19 +969,11 @@ pub unsafe extern "C" fn epi_tissue_ages(
 #[no_mangle]
 pub unsafe extern "C" fn epi_tissue_events(
     t: *const epi_tissue,
-    out: *mut epi_events,
+    out: *mut EventCounts,
 ) -> epi_status {
     boundary("epi_tissue_events", || {
         let m = model_ref(t)?;
-        let e = m.events();
-        *out_ref(out, "out")? = epi_events {
-            divisions: e.divisions,
-            apoptosis_onsets: e.apoptosis_onsets,
-            apoptotic_removals: e.apoptotic_removals,
-            anoikis_removals: e.anoikis_removals,
-            rebuilds: e.rebuilds,
-            repairs: e.repairs,
-        };
+        *out_ref(out, "out")? = m.events();
         Ok(())
     })
 }

@@ -15,7 +15,8 @@ use crate::lifecycle::{daughter_positions, division_plane, region, Proliferation
 use crate::model::Model;
 use crate::tissue::{draw_cycle, CellState, Daughter, Kind};
 
-/// Counts of events since creation.
+/// Counts of events since creation (`epi_events` in the C ABI).
+#[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct EventCounts {
     pub divisions: u64,
