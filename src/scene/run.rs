@@ -341,6 +341,28 @@ fn t975(df: usize) -> f64 {
     }
 }
 
+/// One progress line: a bar redrawn in place on a terminal, a plain line otherwise (logs).
+fn print_progress(name: &str, f: f64, done: usize, total: usize, start: std::time::Instant) {
+    let el = start.elapsed().as_secs_f64();
+    let eta = if f > 0.0 {
+        el * (1.0 - f) / f
+    } else {
+        f64::NAN
+    };
+    let width = 30;
+    let filled = ((f * width as f64).round() as usize).min(width);
+    let bar: String = "#".repeat(filled) + &".".repeat(width - filled);
+    let line = format!(
+        "  {name} [{bar}] {:5.1}%  {done}/{total} realisations  {el:.0} s elapsed, about {eta:.0} s left",
+        100.0 * f
+    );
+    if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        eprint!("\r{line}");
+    } else {
+        eprintln!("{line}");
+    }
+}
+
 /// Everything a scene run produced.
 #[derive(Clone, Debug)]
 pub struct SceneResult {
@@ -392,6 +414,7 @@ pub fn run_scene(scene: &Scene, cfg: &RunConfig) -> Result<SceneResult> {
     let results: std::sync::Mutex<Vec<Option<Result<Realisation>>>> =
         std::sync::Mutex::new((0..total).map(|_| None).collect());
     let start = std::time::Instant::now();
+    let fractions = std::sync::Mutex::new(vec![0.0f64; total]);
     std::thread::scope(|s| {
         for _ in 0..threads {
             s.spawn(|| loop {
@@ -400,7 +423,8 @@ pub fn run_scene(scene: &Scene, cfg: &RunConfig) -> Result<SceneResult> {
                     break;
                 }
                 let (v, k, dir) = &jobs[j];
-                let frames = (cfg.frames && *k == 0 && scene.frame_every > 0.0).then(|| dir.join("r0"));
+                let frames =
+                    (cfg.frames && *k == 0 && scene.frame_every > 0.0).then(|| dir.join("r0"));
                 let mut last = std::time::Instant::now();
                 let ckpt = dir.join(format!("r{k}.ckpt"));
                 let ck_steps = cfg.checkpoint_every.map(|h| {
@@ -408,30 +432,54 @@ pub fn run_scene(scene: &Scene, cfg: &RunConfig) -> Result<SceneResult> {
                     let every = ((scene.sample_every / dt).round() as u64).max(1);
                     (((h / dt).round() as u64).max(1)).div_ceil(every) * every
                 });
-                let ck = (cfg.checkpoint_every.is_some() || cfg.resume).then(|| (ckpt.as_path(), ck_steps.unwrap_or(0), cfg.resume));
-                let r = run_realisation(scene, v, *k, seed0 + *k as u64, duration, frames.as_deref(), ck, |f| {
-                    if cfg.progress && last.elapsed().as_secs_f64() > 2.0 {
-                        last = std::time::Instant::now();
-                        let done = finished.load(std::sync::atomic::Ordering::SeqCst);
-                        eprintln!(
-                            "  [{}] {} r{}: {:5.1}%   ({done}/{total} realisations done, {:.0} s elapsed)",
-                            scene.name,
-                            v.name,
-                            k,
-                            100.0 * f,
-                            start.elapsed().as_secs_f64()
-                        );
-                    }
-                })
+                let ck = (cfg.checkpoint_every.is_some() || cfg.resume)
+                    .then(|| (ckpt.as_path(), ck_steps.unwrap_or(0), cfg.resume));
+                let r = run_realisation(
+                    scene,
+                    v,
+                    *k,
+                    seed0 + *k as u64,
+                    duration,
+                    frames.as_deref(),
+                    ck,
+                    |f| {
+                        if let Ok(mut p) = fractions.lock() {
+                            p[j] = f;
+                        }
+                        if cfg.progress && last.elapsed().as_secs_f64() > 1.0 {
+                            last = std::time::Instant::now();
+                            let overall = fractions
+                                .lock()
+                                .map(|p| p.iter().sum::<f64>() / total as f64)
+                                .unwrap_or(0.0);
+                            print_progress(
+                                &scene.name,
+                                overall,
+                                finished.load(std::sync::atomic::Ordering::SeqCst),
+                                total,
+                                start,
+                            );
+                        }
+                    },
+                )
                 .and_then(|r| {
                     write_atomic(&dir.join(format!("r{k}.csv")), csv(&r.samples).as_bytes())?;
                     Ok(r)
                 });
+                if let Ok(mut p) = fractions.lock() {
+                    p[j] = 1.0;
+                }
                 finished.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
                 results.lock().map(|mut g| g[j] = Some(r)).ok();
             });
         }
     });
+    if cfg.progress {
+        print_progress(&scene.name, 1.0, total, total, start);
+        if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+            eprintln!();
+        }
+    }
     let results = results
         .into_inner()
         .map_err(|_| Error::invalid("a realisation thread panicked"))?;
