@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # Runs every test of the project: the Rust unit and integration tests, the C++ harness against the
-# generated header (Eigen), the README's C example, and the header staleness check.
+# generated header (Eigen), the README's C example, the header staleness check, and then the Python
+# bindings' pytest suite against the release library (in a virtual environment under target/pyenv).
 # Installs what cargo cannot install when it is missing, and says so: Debian's libeigen3-dev and a C++
-# compiler (apt-get; as root, or through sudo).
+# compiler (apt-get; as root, or through sudo); python3's venv module (python3-venv) when it is missing;
+# numpy, pytest and the package's build backend from PyPI (pip) into target/pyenv.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -10,6 +12,11 @@ need=()
 [ -f /usr/include/eigen3/Eigen/Dense ] || need+=(libeigen3-dev)
 command -v c++ >/dev/null 2>&1 || need+=(g++)
 command -v cc >/dev/null 2>&1 || need+=(gcc)
+if ! command -v python3 >/dev/null 2>&1; then
+  need+=(python3 python3-venv)
+elif ! python3 -c 'import venv, ensurepip' >/dev/null 2>&1; then
+  need+=(python3-venv)
+fi
 if [ ${#need[@]} -gt 0 ]; then
   echo "scripts/test.sh: missing ${need[*]}: installing with apt-get"
   sudo=""
@@ -19,3 +26,35 @@ if [ ${#need[@]} -gt 0 ]; then
 fi
 
 cargo test --locked "$@"
+
+# The Python bindings (bindings/python): against the release library and program, in a virtual environment
+# under target/pyenv (created once, re-used), with the package re-installed from the work tree every run.
+lib=target/release/libepithelium.so
+if [ ! -f "$lib" ] || [ ! -x target/release/epithelium ]; then
+  echo "scripts/test.sh: $lib or target/release/epithelium missing: building them (cargo build --release)"
+fi
+# Always ask cargo: a no-op when the release build is up to date, and never a stale library under test.
+cargo build --release --locked --lib --bin epithelium
+venv=target/pyenv
+if ! "$venv/bin/python" -c 'import sys' >/dev/null 2>&1; then
+  echo "scripts/test.sh: creating a Python virtual environment in $venv (python3 -m venv)"
+  rm -rf "$venv"
+  python3 -m venv "$venv"
+fi
+echo "scripts/test.sh: installing numpy and pytest into $venv (pip, from PyPI when missing)"
+"$venv/bin/python" -m pip install --quiet --disable-pip-version-check numpy pytest
+echo "scripts/test.sh: installing ./bindings/python (the epithelium package) into $venv"
+"$venv/bin/python" -m pip install --quiet --disable-pip-version-check --force-reinstall --no-deps ./bindings/python
+# Run from target/ so that the tests import the installed package, not the source directory; the package
+# finds target/release/libepithelium.so itself unless EPITHELIUM_LIB says otherwise.
+set +e
+(cd target && pyenv/bin/python -m pytest -p no:cacheprovider -q ../bindings/python/tests)
+rc=$?
+set -e
+if [ "$rc" = 5 ]; then
+  echo "scripts/test.sh: pytest collected no tests in bindings/python/tests: failing" >&2
+  exit 1
+elif [ "$rc" != 0 ]; then
+  echo "scripts/test.sh: the Python tests failed (pytest exit status $rc)" >&2
+  exit "$rc"
+fi
