@@ -76,6 +76,10 @@ class Tissue:
         # Where a callback puts the exception it caught, for step() to re-raise; a list, not a reference to
         # self, so that callbacks do not make a reference cycle with the tissue.
         self._pending: List[BaseException] = []
+        # True while epi_tissue_step runs: the library holds the tissue then, so a user force must not call
+        # back into it (a read would alias the step's mutable borrow; remove_force or close would pull
+        # memory from under it).
+        self._stepping = False
 
     # -- creation and release -------------------------------------------------------------------------
 
@@ -95,7 +99,10 @@ class Tissue:
         from ``seed``. ``params``: ``None`` (defaults), a :class:`Params` or a dict of overrides."""
         f = "epi_tissue_new_lattice"
         size = [_uint(v, name, f, 32) for v, name in zip((nx, ny, nz, ng), ("nx", "ny", "nz", "ng"))]
-        p = np.ascontiguousarray(perturb, dtype=np.float64)
+        try:
+            p = np.ascontiguousarray(perturb, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise _lib.invalid(f"{f}: invalid argument: `perturb` = {perturb!r} is not 3 numbers") from None
         if p.shape != (3,):
             raise _lib.invalid(f"{f}: invalid argument: `perturb` has shape {p.shape}, expected (3,)")
         prm = as_params(params)
@@ -149,6 +156,8 @@ class Tissue:
 
     def close(self) -> None:
         """Releases the handle (idempotent); every later call raises :class:`Error`."""
+        if getattr(self, "_stepping", False):
+            self._handle("epi_tissue_free")  # raises: not from inside a user force
         h, self._h = getattr(self, "_h", None), None
         if h is not None:
             self._lib.epi_tissue_free(h)
@@ -175,6 +184,11 @@ class Tissue:
     def _handle(self, func: str) -> c_void_p:
         if self._h is None:
             raise Error(EPI_ERR_NULL, f"{func}: the tissue was closed")
+        if self._stepping:
+            raise _lib.invalid(
+                f"{func}: the tissue is stepping: a user force must not call back into its own tissue "
+                "(it is given the positions, kinds and time)"
+            )
         return self._h
 
     # -- scalar queries -------------------------------------------------------------------------------
@@ -302,7 +316,11 @@ class Tissue:
         h = self._handle(f)
         nsteps = _uint(n, "nsteps", f, 64)
         self._pending.clear()
-        status = self._lib.epi_tissue_step(h, nsteps)
+        self._stepping = True
+        try:
+            status = self._lib.epi_tissue_step(h, nsteps)
+        finally:
+            self._stepping = False
         if status == _lib.EPI_OK:
             self._pending.clear()
             return
@@ -381,6 +399,8 @@ class Tissue:
     def __repr__(self) -> str:
         if self._h is None:
             return "<epithelium.Tissue (closed)>"
+        if self._stepping:
+            return "<epithelium.Tissue (stepping)>"
         return f"<epithelium.Tissue {len(self)} nodes, box {self.box}, t = {self.time} h>"
 
 

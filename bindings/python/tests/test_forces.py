@@ -199,3 +199,20 @@ def test_same_seed_same_turnover():
     a, b = go(5), go(5)
     assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) and np.array_equal(a[2], b[2])
     assert a[3] == b[3] and a[3]["divisions"] > 0
+
+
+def test_a_user_force_cannot_call_back_into_its_tissue(perturbed):
+    t = perturbed
+    x0 = t.positions
+    for reenter in (lambda: t.positions, lambda: t.remove_force(0), lambda: t.step(1), t.close):
+
+        def force(x, kinds, time, reenter=reenter):
+            assert "stepping" in repr(t)
+            reenter()
+            return np.zeros_like(x)
+
+        fid = t.add_force(force)
+        with pytest.raises(epi.Error, match="the tissue is stepping: a user force must not call back"):
+            t.step(1)
+        t.remove_force(fid)
+        assert not t.closed and t.time == 0.0 and np.array_equal(t.positions, x0)
