@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import ctypes
-import math
 import numbers
 from ctypes import byref, c_double, c_int32, c_size_t, c_uint32, c_uint64, c_void_p
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
@@ -11,7 +10,7 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from . import _lib
-from ._lib import EPI_ERR_CALLBACK, EPI_ERR_NULL, Error
+from ._lib import EPI_ERR_NULL, Error
 from ._params import Params, as_params
 
 #: A user force: ``f(xyz, kinds, t) -> (n, 3) array``; ``xyz`` is an (n, 3) float64 array (a copy), ``kinds``
@@ -21,12 +20,13 @@ Force = Callable[[np.ndarray, np.ndarray, float], Any]
 ParamsLike = Union[None, Params, Mapping[str, float]]
 
 
-def _dptr(a: np.ndarray) -> "ctypes._Pointer[c_double]":
-    return a.ctypes.data_as(ctypes.POINTER(c_double))
-
-
 def _ptr(a: np.ndarray, ctype: Any) -> Any:
+    """A pointer to the data of the contiguous array ``a``, typed for ctypes."""
     return a.ctypes.data_as(ctypes.POINTER(ctype))
+
+
+def _dptr(a: np.ndarray) -> Any:
+    return _ptr(a, c_double)
 
 
 def _uint(value: Any, name: str, func: str, bits: int) -> int:

@@ -8,7 +8,6 @@ import subprocess
 from decimal import Decimal
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 import epithelium as epi

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import epithelium as epi
+from conftest import RELAXATION
 
 
 def test_library_is_abi_1():
@@ -105,7 +106,7 @@ def test_connectivity_shapes(perturbed):
 
 def test_from_arrays_round_trip(perturbed):
     x, k, box = perturbed.positions, perturbed.kinds, perturbed.box
-    with epi.Tissue.from_arrays(x, k, box, params=perturbed_params(), seed=1) as u:
+    with epi.Tissue.from_arrays(x, k, box, params=RELAXATION, seed=1) as u:
         assert len(u) == len(x)
         assert np.array_equal(u.positions, x)
         assert np.array_equal(u.kinds, k)
@@ -117,10 +118,6 @@ def test_from_arrays_round_trip(perturbed):
     # lists and other integer dtypes are accepted too
     with epi.Tissue.from_arrays(x.tolist(), k.astype(np.int64).tolist(), list(box)) as u:
         assert np.array_equal(u.kinds, k)
-
-
-def perturbed_params():
-    return epi.Params(k=20.0, nu=2.0, beta=4.0, alpha=1.01, dt=0.001)
 
 
 def test_params_is_dict_like():
