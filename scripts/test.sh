@@ -44,11 +44,13 @@ fi
 echo "scripts/test.sh: installing numpy and pytest into $venv (pip, from PyPI when missing)"
 "$venv/bin/python" -m pip install --quiet --disable-pip-version-check numpy pytest
 echo "scripts/test.sh: installing ./bindings/python (the epithelium package) into $venv"
+rm -rf bindings/python/build # setuptools' in-tree build folder would keep files deleted from the source
 "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --force-reinstall --no-deps ./bindings/python
-# Run from target/ so that the tests import the installed package, not the source directory; the package
-# finds target/release/libepithelium.so itself unless EPITHELIUM_LIB says otherwise.
+# Run from target/ so that the tests import the installed package, not the source directory. Without
+# EPITHELIUM_LIB the package finds this repository's target/release/libepithelium.so itself (its search
+# is what users rely on; a library chosen in the caller's environment is not the one just built).
 set +e
-(cd target && pyenv/bin/python -m pytest -p no:cacheprovider -q ../bindings/python/tests)
+(cd target && env -u EPITHELIUM_LIB pyenv/bin/python -m pytest -p no:cacheprovider -q ../bindings/python/tests)
 rc=$?
 set -e
 if [ "$rc" = 5 ]; then
