@@ -204,13 +204,21 @@ impl PeriodicDelaunay {
             return Err(RebuildReason::Inverted);
         }
         let mut queue: Vec<(u32, usize)> = Vec::new();
+        // Each face once: the local Delaunay test of a face is the same from both of its tetrahedra
+        // (the perturbed predicate is that of a generic lifting), so the side with the smaller index
+        // decides, and a violation found there is repaired there.
         for t in 0..mesh.tets.len() {
             for k in 0..4 {
+                if (mesh.adj[t][k].0 as usize) < t {
+                    continue;
+                }
                 if mesh.violates(t as u32, k)? {
                     queue.push((t as u32, k));
                 }
             }
         }
+        // Tetrahedra made by flips: the only ones whose faces can have changed.
+        let mut created: Vec<u32> = Vec::new();
         let mut flips = 0;
         let cap = 20 * mesh.tets.len() + 100;
         while let Some((t, k)) = queue.pop() {
@@ -223,6 +231,7 @@ impl PeriodicDelaunay {
                     return Err(RebuildReason::NotDelaunay);
                 }
                 for x in new {
+                    created.push(x);
                     for j in 0..4 {
                         queue.push((x, j));
                     }
@@ -242,6 +251,9 @@ impl PeriodicDelaunay {
             self.positions = points.to_vec();
             return Ok(0);
         }
+        // Verify: every live tetrahedron links to live ones, and every face of a tetrahedron made by the
+        // flips is locally Delaunay (a face between two tetrahedra the flips did not touch passed the
+        // first pass and has not changed).
         for t in 0..mesh.tets.len() {
             if !mesh.alive[t] {
                 continue;
@@ -251,7 +263,16 @@ impl PeriodicDelaunay {
                 if u >= mesh.alive.len() || !mesh.alive[u] {
                     return Err(RebuildReason::FlipFailed);
                 }
-                if mesh.violates(t as u32, k)? {
+            }
+        }
+        created.sort_unstable();
+        created.dedup();
+        for &t in &created {
+            if !mesh.alive[t as usize] {
+                continue;
+            }
+            for k in 0..4 {
+                if mesh.violates(t, k)? {
                     return Err(RebuildReason::NotDelaunay);
                 }
             }
