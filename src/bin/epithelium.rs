@@ -3,19 +3,22 @@
 //! ```text
 //! epithelium run SCENE.toml --out DIR [--realisations N] [--seed S] [--duration H] [--threads T] [--no-frames]
 //! epithelium lattice --size NX,NY,NZ,NG [--perturb A] [--seed S] --out FILE.vtu
+//! epithelium calibrate --out DIR
 //! ```
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use epithelium::io::vtk::{write_vtu, PointData};
+use epithelium::scene::calibration::write_calibration;
 use epithelium::scene::file::Scene;
 use epithelium::scene::run::{run_scene, RunConfig};
 use epithelium::{new_lattice, LatticeSize, Params};
 
 const USAGE: &str = "usage:
   epithelium run SCENE.toml --out DIR [--realisations N] [--seed S] [--duration H] [--threads T] [--no-frames]
-  epithelium lattice --size NX,NY,NZ,NG [--perturb A] [--seed S] --out FILE.vtu";
+  epithelium lattice --size NX,NY,NZ,NG [--perturb A] [--seed S] --out FILE.vtu
+  epithelium calibrate --out DIR";
 
 /// Flags of a command: `--name value` pairs and bare switches.
 struct Flags {
@@ -189,11 +192,43 @@ fn cmd_run(args: &[String]) -> Result<String, String> {
     Ok(msg)
 }
 
+/// The supplement's calibration figure: `calibration.csv`, `calibration.png` and the zero-contour heights.
+fn cmd_calibrate(args: &[String]) -> Result<String, String> {
+    let f = parse_flags(args, &[])?;
+    f.check_known(&["--out"])?;
+    if let Some(p) = f.positional.first() {
+        return Err(format!(
+            "`calibrate` takes no positional argument (got `{p}`)\n{USAGE}"
+        ));
+    }
+    let out = PathBuf::from(
+        f.get("--out")
+            .ok_or_else(|| format!("`--out` is required\n{USAGE}"))?,
+    );
+    let s = write_calibration(&out).map_err(|e| e.to_string())?;
+    let show = |z: Option<f64>| z.map_or("none (springs win)".to_string(), |z| format!("{z:.4}"));
+    let mut msg = format!(
+        "wrote {0}/calibration.csv and {0}/calibration.png\nzero contour of |F_int| - |F_bend| (dz*):",
+        out.display()
+    );
+    for h in &s.heights {
+        msg.push_str(&format!(
+            "\n  alpha {:<4} rho {}: C = 0.7: {:<8} C = 0.9: {}",
+            h.alpha,
+            h.rho,
+            show(h.at_07),
+            show(h.at_09)
+        ));
+    }
+    Ok(msg)
+}
+
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
         Some("run") => cmd_run(&args[1..]),
         Some("lattice") => cmd_lattice(&args[1..]),
+        Some("calibrate") => cmd_calibrate(&args[1..]),
         Some("--help") | Some("-h") | None => {
             println!("{USAGE}");
             return ExitCode::SUCCESS;

@@ -1,5 +1,7 @@
-//! Scenes: configured tissues. The `[Nx, Ny, Nz, Ng]` lattice of MODEL.md, scene files, and running them.
+//! Scenes: configured tissues. The `[Nx, Ny, Nz, Ng]` lattice of MODEL.md, scene files, running them, and
+//! the supplement's calibration figure.
 
+pub mod calibration;
 pub mod file;
 pub mod lattice;
 pub mod run;
