@@ -1,0 +1,379 @@
+//! The benchmark program (release mode; not a test): force evaluation, triangulation construction, the
+//! step, and one relaxation realisation, through the public engine API.
+//!
+//! ```text
+//! cargo run --release -j1 --bin epi-bench [-- --quick]
+//! ```
+//! Default run: under about 3 minutes on one core; `--quick` is a 20 s smoke run (fewer repetitions and
+//! steps, a shorter relaxation, 10^4 instead of 10^5 nodes for the sheet and the random points). Times are medians of repeated runs unless a line says otherwise.
+
+use std::process::ExitCode;
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
+
+use epithelium::connectivity::Connectivity;
+use epithelium::delaunay::{Options, PeriodicDelaunay, UpdateOutcome};
+use epithelium::forces::bending::bending_forces;
+use epithelium::forces::spring::spring_forces;
+use epithelium::mechanics::{bending_params, spring_params};
+use epithelium::scene::file::Scene;
+use epithelium::scene::lattice::lattice_nodes;
+use epithelium::scene::run::run_realisation;
+use epithelium::{new_lattice, LatticeSize, Model, Params, PeriodicBox, Vec3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const USAGE: &str = "usage: epi-bench [--quick]";
+
+/// The relaxation scene shipped with the project (the paper's first experiment).
+const RELAXATION: &str = include_str!("../../scenes/relaxation.toml");
+
+/// Repetition budget of one run.
+struct Budget {
+    /// Target wall time of one repeated measurement (s).
+    target: f64,
+    /// Steps of the per-step measurement.
+    steps: usize,
+    /// Duration of the relaxation realisation (h).
+    relax_hours: f64,
+    /// Include the 10^5-node cases (the sheet's forces, the random triangulation).
+    large: bool,
+}
+
+fn size(nx: u32, ny: u32, nz: u32, ng: u32) -> LatticeSize {
+    LatticeSize { nx, ny, nz, ng }
+}
+
+fn fmt_size(s: &LatticeSize) -> String {
+    format!("[{},{},{},{}]", s.nx, s.ny, s.nz, s.ng)
+}
+
+/// Quantile `q` of `x` (sorted in place), by the nearest rank.
+fn quantile(x: &mut [f64], q: f64) -> f64 {
+    x.sort_by(|a, b| a.total_cmp(b));
+    let k = ((q * x.len() as f64).ceil() as usize).clamp(1, x.len());
+    x[k - 1]
+}
+
+/// Runs `f` repeatedly (at least 3 times, about `target` seconds in all, at most 10^5 times) and returns
+/// the median time of one call (s) and the number of calls.
+fn median_time(target: f64, mut f: impl FnMut()) -> (f64, usize) {
+    let t0 = Instant::now();
+    f();
+    let once = t0.elapsed().as_secs_f64().max(1e-7);
+    let reps = ((target / once) as usize).clamp(3, 100_000);
+    let mut t = Vec::with_capacity(reps);
+    for _ in 0..reps {
+        let s = Instant::now();
+        f();
+        t.push(s.elapsed().as_secs_f64());
+    }
+    (quantile(&mut t, 0.5), reps)
+}
+
+fn us(s: f64) -> String {
+    format!("{:.1} us", s * 1e6)
+}
+
+/// Today's UTC date and time from the system clock (civil calendar from days since 1970).
+fn utc_now() -> String {
+    let secs = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs()) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02} {:02}:{:02} UTC",
+        rem / 3600,
+        rem % 3600 / 60
+    )
+}
+
+/// Force evaluation on a perturbed lattice: springs alone, bending alone (the kernels), and both
+/// (`Model::forces`, which also fills rest lengths and checks finiteness).
+fn bench_forces(s: LatticeSize, b: &Budget) -> Result<(), String> {
+    let t0 = Instant::now();
+    let t = new_lattice(s, [0.1; 3], Params::default(), 1).map_err(|e| e.to_string())?;
+    let mut m = Model::new(t).map_err(|e| e.to_string())?;
+    let setup = t0.elapsed().as_secs_f64();
+    let n = m.len();
+    let tissue = m.tissue().clone();
+    let (pos, kinds, bx, p) = (
+        tissue.positions(),
+        tissue.kinds(),
+        tissue.periodic_box(),
+        tissue.params(),
+    );
+    let (edges, tris) = (m.edges().to_vec(), m.surface().to_vec());
+    let rest = vec![p.rest_length; edges.len()];
+    let (sp, bp) = (spring_params(p), bending_params(p));
+    let mut f = vec![[0.0; 3]; n];
+    let (mut g, mut area, mut coef) = (vec![0.0; n], vec![0.0; n], vec![[0.0; 2]; n]);
+    let mut sink = 0.0;
+    let mut err = None;
+    let (ts, rs) = median_time(b.target, || {
+        f.iter_mut().for_each(|x| *x = [0.0; 3]);
+        match spring_forces(pos, &bx, kinds, &edges, &rest, &sp, &mut f) {
+            Ok(e) => sink += e,
+            Err(e) => err = Some(e.to_string()),
+        }
+    });
+    let (tb, rb) = median_time(b.target, || {
+        f.iter_mut().for_each(|x| *x = [0.0; 3]);
+        match bending_forces(pos, &bx, &tris, &bp, &mut g, &mut area, &mut coef, &mut f) {
+            Ok(e) => sink += e,
+            Err(e) => err = Some(e.to_string()),
+        }
+    });
+    let (tt, rt) = median_time(b.target, || match m.forces(&mut f) {
+        Ok(e) => sink += e.spring + e.bending,
+        Err(e) => err = Some(e.to_string()),
+    });
+    if let Some(e) = err {
+        return Err(format!("force evaluation on {}: {e}", fmt_size(&s)));
+    }
+    println!(
+        "forces {} perturbed 0.1: {n} nodes, {} edges, {} surface triangles (model built in {:.2} s)",
+        fmt_size(&s),
+        edges.len(),
+        tris.len(),
+        setup
+    );
+    for (what, t, r) in [
+        ("springs only", ts, rs),
+        ("bending only", tb, rb),
+        ("both (Model::forces)", tt, rt),
+    ] {
+        println!(
+            "  {what:<22} {:>12} per call, {:>7.1} ns per node  (median of {r})",
+            us(t),
+            t * 1e9 / n as f64
+        );
+    }
+    std::hint::black_box(sink);
+    Ok(())
+}
+
+/// Construction rate of `PeriodicDelaunay::build` on `points` in the box `bx`.
+fn bench_build(
+    label: &str,
+    points: &[Vec3],
+    bx: PeriodicBox,
+    opts: &Options,
+    b: &Budget,
+) -> Result<(), String> {
+    let mut err = None;
+    let mut tets = 0;
+    let (t, r) = median_time(b.target, || {
+        match PeriodicDelaunay::build_with(points, bx, opts) {
+            Ok(d) => tets = d.tetrahedra().len(),
+            Err(e) => err = Some(e.to_string()),
+        }
+    });
+    if let Some(e) = err {
+        return Err(format!("triangulation of {label}: {e}"));
+    }
+    println!(
+        "  {label:<34} {:>7} points {:>10.3} ms {:>10.0} points/s  {tets} tetrahedra  (median of {r})",
+        points.len(),
+        t * 1e3,
+        points.len() as f64 / t
+    );
+    Ok(())
+}
+
+fn bench_triangulation(b: &Budget) -> Result<(), String> {
+    println!("triangulation: full construction, PeriodicDelaunay::build");
+    let sizes: &[usize] = if b.large {
+        &[1_000, 10_000, 100_000]
+    } else {
+        &[1_000, 10_000]
+    };
+    for &n in sizes {
+        // One point per unit volume in [0, L)^2 x [0, L/4).
+        let l = (4.0 * n as f64).cbrt();
+        let mut rng = ChaCha8Rng::seed_from_u64(n as u64);
+        let pts: Vec<Vec3> = (0..n)
+            .map(|_| {
+                [
+                    rng.random_range(0.0..l),
+                    rng.random_range(0.0..l),
+                    rng.random_range(0.0..l / 4.0),
+                ]
+            })
+            .collect();
+        let label = format!("uniform random, L = {l:.3}");
+        bench_build(&label, &pts, PeriodicBox::new(l, l), &Options::default(), b)?;
+    }
+    let gap = Params::default().z_gap;
+    for s in [size(8, 10, 2, 1), size(12, 14, 3, 1)] {
+        let (pos, _, bx) = lattice_nodes(&s).map_err(|e| e.to_string())?;
+        let label = format!("lattice {} (degenerate)", fmt_size(&s));
+        bench_build(&label, &pos, bx, &Options { gap }, b)?;
+    }
+    Ok(())
+}
+
+/// `Model::step(1)` on the migration lattice relaxing from a 0.1 perturbation, and its two stages timed
+/// separately on the same states: the connectivity check/repair (`Connectivity::refresh` on a copy of the
+/// model's connectivity) and the forces (`Model::forces`).
+fn bench_step(b: &Budget) -> Result<(), String> {
+    let s = size(12, 14, 3, 1);
+    let t = new_lattice(s, [0.1; 3], Params::default(), 1).map_err(|e| e.to_string())?;
+    let mut m = Model::new(t).map_err(|e| e.to_string())?;
+    let n = m.len();
+    let mut f = vec![[0.0; 3]; n];
+    let (mut step, mut conn, mut force) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut kept, mut repaired, mut flips, mut rebuilt) = (0, 0, 0, 0);
+    for _ in 0..b.steps {
+        let mut c: Connectivity = m.connectivity().clone();
+        let t0 = Instant::now();
+        let outcome = c
+            .refresh(m.tissue().positions(), m.tissue().kinds())
+            .map_err(|e| e.to_string())?;
+        let t1 = Instant::now();
+        m.forces(&mut f).map_err(|e| e.to_string())?;
+        let t2 = Instant::now();
+        m.step(1).map_err(|e| e.to_string())?;
+        let t3 = Instant::now();
+        conn.push((t1 - t0).as_secs_f64());
+        force.push((t2 - t1).as_secs_f64());
+        step.push((t3 - t2).as_secs_f64());
+        match outcome {
+            UpdateOutcome::Kept => kept += 1,
+            UpdateOutcome::Repaired { flips: k } => {
+                repaired += 1;
+                flips += k
+            }
+            UpdateOutcome::Rebuilt(_) => rebuilt += 1,
+        }
+    }
+    println!(
+        "step {} perturbed 0.1, no turnover: {n} nodes, {} steps of dt = {} h",
+        fmt_size(&s),
+        b.steps,
+        m.tissue().params().dt
+    );
+    for (what, x) in [
+        ("Model::step(1)", &mut step),
+        ("  connectivity refresh", &mut conn),
+        ("  Model::forces", &mut force),
+    ] {
+        let med = quantile(x, 0.5);
+        let p90 = quantile(x, 0.9);
+        println!("  {what:<24} median {:>10}  p90 {:>10}", us(med), us(p90));
+    }
+    println!(
+        "  refresh outcomes: {kept} kept, {repaired} repaired ({flips} flips), {rebuilt} rebuilt"
+    );
+    Ok(())
+}
+
+/// One realisation of the relaxation scene (`scenes/relaxation.toml`: [8,10,2,1], perturbation 0.25),
+/// sampled as the run command samples it, no frames.
+fn bench_relaxation(b: &Budget) -> Result<(), String> {
+    let scene = Scene::parse(RELAXATION, "scenes/relaxation.toml").map_err(|e| e.to_string())?;
+    let v = &scene.variants[0];
+    let t0 = Instant::now();
+    let r = run_realisation(&scene, v, 0, scene.seed, b.relax_hours, None, |_| {})
+        .map_err(|e| e.to_string())?;
+    let wall = t0.elapsed().as_secs_f64();
+    let (first, last) = (&r.samples[0], r.samples.last().unwrap_or(&r.samples[0]));
+    let steps = (b.relax_hours / v.params.dt).round();
+    println!(
+        "relaxation {} perturbed 0.25, {} h ({steps} steps, one realisation, variant `{}`): {:.2} s wall, \
+         {:.1} us per step; mean |G| {:.4e} -> {:.4e}; {} repairs, {} rebuilds",
+        fmt_size(&scene.size),
+        b.relax_hours,
+        v.name,
+        wall,
+        wall * 1e6 / steps,
+        first.mean_abs_g,
+        last.mean_abs_g,
+        last.events.repairs,
+        last.events.rebuilds
+    );
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let quick = match args.as_slice() {
+        [] => false,
+        [a] if a == "--quick" => true,
+        [a] if a == "--help" || a == "-h" => {
+            println!("{USAGE}");
+            return ExitCode::SUCCESS;
+        }
+        _ => {
+            eprintln!("epi-bench: unknown arguments {args:?}\n{USAGE}");
+            return ExitCode::from(2);
+        }
+    };
+    let b = if quick {
+        Budget {
+            target: 0.15,
+            steps: 30,
+            relax_hours: 0.2,
+            large: false,
+        }
+    } else {
+        Budget {
+            target: 2.0,
+            steps: 200,
+            relax_hours: 2.0,
+            large: true,
+        }
+    };
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    let profile = if cfg!(debug_assertions) {
+        "debug"
+    } else {
+        "release"
+    };
+    // The machine may be shared: the load at the start says how much of it the run had.
+    let load = std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|s| {
+            s.split_whitespace()
+                .next()
+                .map(|l| format!(", load average {l} at start"))
+        })
+        .unwrap_or_default();
+    println!(
+        "epi-bench {}: {cores} cores available, {profile} build, {}{}{load}",
+        env!("CARGO_PKG_VERSION"),
+        utc_now(),
+        if quick { ", --quick" } else { "" }
+    );
+    let start = Instant::now();
+    let run = || -> Result<(), String> {
+        bench_forces(size(12, 14, 3, 1), &b)?;
+        // A flat sheet of 10^5 nodes (10^4 in the smoke run).
+        if b.large {
+            bench_forces(size(100, 200, 3, 1), &b)?;
+        } else {
+            bench_forces(size(50, 40, 3, 1), &b)?;
+        }
+        bench_triangulation(&b)?;
+        bench_step(&b)?;
+        bench_relaxation(&b)
+    };
+    match run() {
+        Ok(()) => {
+            println!("total {:.1} s", start.elapsed().as_secs_f64());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("epi-bench: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
