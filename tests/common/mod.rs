@@ -57,12 +57,26 @@ pub fn cc_build(cpp: bool, out: &Path) -> cc::Build {
     b
 }
 
+/// The folder of the shared library that this `cargo test` built: `deps/` of the profile folder (where
+/// `cargo test` leaves the cdylib; only `cargo build` also copies it up into the profile folder, and such a
+/// copy can be stale), else the profile folder itself.
+pub fn cdylib_dir() -> PathBuf {
+    let has =
+        |d: &Path| d.join("libepithelium.so").exists() || d.join("libepithelium.dylib").exists();
+    let deps = lib_dir().join("deps");
+    if has(&deps) {
+        deps
+    } else {
+        lib_dir()
+    }
+}
+
 /// Compiles and links `sources` into the executable `exe` against the shared library, with `extra` flags.
 pub fn compile_and_link(build: &cc::Build, sources: &[PathBuf], exe: &Path, extra: &[String]) {
-    let lib = lib_dir();
+    let lib = cdylib_dir();
     assert!(
         lib.join("libepithelium.so").exists() || lib.join("libepithelium.dylib").exists(),
-        "the cdylib is missing from {}: cargo builds it with the library",
+        "the cdylib is missing from {} and its deps/: cargo builds it with the library",
         lib.display()
     );
     let compiler = build
