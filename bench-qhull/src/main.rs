@@ -55,6 +55,129 @@ fn qhull_delaunay(pts: &[Vec3]) -> Result<usize, String> {
         .count())
 }
 
+/// Centre and radius of the sphere through four points (floating point; only used to select tetrahedra
+/// far from the slab's z faces, where both triangulations must agree).
+fn circumsphere(p: [Vec3; 4]) -> ([f64; 3], f64) {
+    let d = |k: usize| [p[k][0] - p[0][0], p[k][1] - p[0][1], p[k][2] - p[0][2]];
+    let (a, b, c) = (d(1), d(2), d(3));
+    let n2 = |v: Vec3| v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+    let cross = |u: Vec3, v: Vec3| {
+        [
+            u[1] * v[2] - u[2] * v[1],
+            u[2] * v[0] - u[0] * v[2],
+            u[0] * v[1] - u[1] * v[0],
+        ]
+    };
+    let (bc, ca, ab) = (cross(b, c), cross(c, a), cross(a, b));
+    let det = 2.0 * (a[0] * bc[0] + a[1] * bc[1] + a[2] * bc[2]);
+    let x: Vec3 = std::array::from_fn(|k| (n2(a) * bc[k] + n2(b) * ca[k] + n2(c) * ab[k]) / det);
+    (
+        [p[0][0] + x[0], p[0][1] + x[1], p[0][2] + x[2]],
+        n2(x).sqrt(),
+    )
+}
+
+/// A tetrahedron as its four `(node, ox, oy)`, sorted, in the frame where its circumcentre lies in the
+/// fundamental cell; `None` unless its circumsphere lies strictly inside the slab's z range (then it is
+/// Delaunay for the xy-periodic point set whether or not z is closed, so both triangulations have it).
+type Key = [(usize, i64, i64); 4];
+fn interior_key(
+    v: [(usize, i64, i64); 4],
+    pts: &[Vec3],
+    l: f64,
+    (z0, z1): (f64, f64),
+) -> Option<Key> {
+    let pos = v.map(|(k, ox, oy)| {
+        [
+            pts[k][0] + ox as f64 * l,
+            pts[k][1] + oy as f64 * l,
+            pts[k][2],
+        ]
+    });
+    let (c, r) = circumsphere(pos);
+    let margin = 1e-9 * l;
+    if !(c[2] - r > z0 + margin && c[2] + r < z1 - margin) {
+        return None;
+    }
+    let (sx, sy) = ((c[0] / l).floor() as i64, (c[1] / l).floor() as i64);
+    let mut key = v.map(|(k, ox, oy)| (k, ox - sx, oy - sy));
+    key.sort();
+    Some(key)
+}
+
+/// Checks that the exact periodic triangulation and Qhull's triangulation of the 3 x 3 image cloud have the
+/// same tetrahedra wherever the z closure cannot matter (circumsphere inside the slab). Returns (common,
+/// only in epithelium, only in Qhull).
+fn cross_check(pts: &[Vec3], l: f64, images: &[Vec3]) -> Result<(usize, usize, usize), String> {
+    use std::collections::HashSet;
+    let n = pts.len();
+    let zr = pts
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p[2]), b.max(p[2])));
+    let d = PeriodicDelaunay::build(pts, PeriodicBox::new(l, l)).map_err(|e| e.to_string())?;
+    let ours: HashSet<Key> = d
+        .tetrahedra()
+        .iter()
+        .filter(|t| t.iter().all(|im| im.1[2] == 0))
+        .filter_map(|t| {
+            interior_key(
+                t.map(|im| (im.0 as usize, im.1[0] as i64, im.1[1] as i64)),
+                pts,
+                l,
+                zr,
+            )
+        })
+        .collect();
+    let mut coords: Vec<f64> = images.iter().flatten().copied().collect();
+    let qh = QhBuilder::default()
+        .capture_stderr(false)
+        .delaunay(true)
+        .project_delaunay(true)
+        .at_infinity(true)
+        .triangulate(true)
+        .keep_coplanar(true)
+        .build(3, &mut coords)
+        .map_err(|e| e.to_string())?;
+    let mut theirs = HashSet::new();
+    for f in qh
+        .simplices()
+        .filter(|f| !f.is_sentinel() && !f.upper_delaunay())
+    {
+        let vs = f.vertices().ok_or("a Qhull simplex without vertices")?;
+        let ids: Vec<usize> = vs
+            .iter()
+            .map(|v| {
+                v.point_id(&qh)
+                    .map(|i| i as usize)
+                    .map_err(|e| e.to_string())
+            })
+            .collect::<Result<_, _>>()?;
+        let [a, b, c, e] = ids[..] else {
+            return Err(format!("a Qhull simplex with {} vertices", ids.len()));
+        };
+        // Image block k / n: ox = block / 3 - 1, oy = block % 3 - 1 (the loop order of `run`).
+        let v = [a, b, c, e].map(|k| (k % n, (k / n / 3) as i64 - 1, (k / n % 3) as i64 - 1));
+        // Only the middle copy's tetrahedra (circumcentre in the fundamental cell): near the cloud's outer
+        // edge Qhull triangulates a truncated set.
+        let pos = v.map(|(k, ox, oy)| {
+            [
+                pts[k][0] + ox as f64 * l,
+                pts[k][1] + oy as f64 * l,
+                pts[k][2],
+            ]
+        });
+        let (centre, _) = circumsphere(pos);
+        if !((0.0..l).contains(&centre[0]) && (0.0..l).contains(&centre[1])) {
+            continue;
+        }
+        if let Some(key) = interior_key(v, pts, l, zr) {
+            theirs.insert(key);
+        }
+    }
+    let common = ours.intersection(&theirs).count();
+    Ok((common, ours.len() - common, theirs.len() - common))
+}
+
 /// Median wall time of `reps` runs of `f` (s) and its last result.
 fn timed<T>(reps: usize, mut f: impl FnMut() -> Result<T, String>) -> Result<(f64, T), String> {
     let mut t = Vec::with_capacity(reps);
@@ -110,6 +233,16 @@ fn run() -> Result<(), String> {
         })?;
         let (tq, tets_q) = timed(reps, || qhull_delaunay(&pts))?;
         let (ti, tets_i) = timed(reps_images, || qhull_delaunay(&images))?;
+        if n == 10_000 {
+            let (common, ours, theirs) = cross_check(&pts, l, &images)?;
+            println!(
+                "{n} random points: tetrahedra with the circumsphere inside the slab: {common} in both, \
+                 {ours} only in the periodic build, {theirs} only in Qhull's (points + images)"
+            );
+            if ours + theirs > 0 {
+                return Err("the two triangulations disagree away from the slab's faces".into());
+            }
+        }
         println!("{n} random points, L = {l:.3} (median of {reps}; with images {reps_images}):");
         for (what, t, np, tets) in [
             (
