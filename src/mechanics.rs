@@ -43,12 +43,19 @@ pub struct Workspace {
 }
 
 impl Workspace {
-    fn resize(&mut self, n: usize, edges: usize) {
-        self.rest.resize(edges, 1.0);
+    /// Sizes the buffers for the tissue and fills the rest lengths of its edges.
+    fn prepare(&mut self, t: &Tissue, conn: &Connectivity) {
+        let n = t.len();
         self.g.resize(n, 0.0);
         self.area.resize(n, 0.0);
         self.coef.resize(n, [0.0; 2]);
+        fill_rest_lengths(t, conn, &mut self.rest);
     }
+}
+
+/// Whether the bending term runs: `beta != 0` and a surface to act on (else it costs nothing).
+fn bending_on(t: &Tissue, conn: &Connectivity) -> bool {
+    t.params().beta != 0.0 && !conn.surface().is_empty()
 }
 
 /// Spring parameters from the model parameters.
@@ -137,8 +144,7 @@ pub fn model_forces(
             out.len()
         )));
     }
-    ws.resize(n, conn.edges().len());
-    fill_rest_lengths(t, conn, &mut ws.rest);
+    ws.prepare(t, conn);
     out.iter_mut().for_each(|f| *f = [0.0; 3]);
     let p = t.params();
     let bx: PeriodicBox = t.periodic_box();
@@ -152,7 +158,7 @@ pub fn model_forces(
         out,
     )
     .map_err(force_error)?;
-    let bending = if p.beta != 0.0 && !conn.surface().is_empty() {
+    let bending = if bending_on(t, conn) {
         bending_forces(
             t.positions(),
             &bx,
@@ -177,9 +183,7 @@ pub fn model_forces(
 
 /// The energies at the current positions.
 pub fn model_energies(t: &Tissue, conn: &Connectivity, ws: &mut Workspace) -> Result<Energies> {
-    let n = t.len();
-    ws.resize(n, conn.edges().len());
-    fill_rest_lengths(t, conn, &mut ws.rest);
+    ws.prepare(t, conn);
     let p = t.params();
     let bx = t.periodic_box();
     let spring = spring_energy(
@@ -191,7 +195,7 @@ pub fn model_energies(t: &Tissue, conn: &Connectivity, ws: &mut Workspace) -> Re
         &spring_params(p),
     )
     .map_err(force_error)?;
-    let bending = if p.beta != 0.0 && !conn.surface().is_empty() {
+    let bending = if bending_on(t, conn) {
         bending_energy(
             t.positions(),
             &bx,
