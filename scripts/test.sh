@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # Runs every test of the project: the Rust unit and integration tests, the C++ harness against the
 # generated header (Eigen), the README's C example, the header staleness check, and then the Python
-# bindings' pytest suite against the release library (in a virtual environment under target/pyenv).
-# Installs what cargo cannot install when it is missing, and says so: Debian's libeigen3-dev and a C++
-# compiler (apt-get; as root, or through sudo); python3's venv module (python3-venv) when it is missing;
+# bindings' pytest suite against the release library (in a virtual environment under target/pyenv), and
+# the triangulation's check against Qhull (bench-qhull/, a separate package).
+# Installs what cargo cannot install when it is missing, and says so: Debian's libeigen3-dev, a C++
+# compiler and libclang-dev (for the qhull crate's bindings) (apt-get; as root, or through sudo);
+# python3's venv module (python3-venv) when it is missing;
 # numpy, pytest and the package's build backend from PyPI (pip) into target/pyenv.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -12,6 +14,7 @@ need=()
 [ -f /usr/include/eigen3/Eigen/Dense ] || need+=(libeigen3-dev)
 command -v c++ >/dev/null 2>&1 || need+=(g++)
 command -v cc >/dev/null 2>&1 || need+=(gcc)
+ls /usr/lib/llvm-*/lib/libclang.so* /usr/lib/*/libclang*.so* >/dev/null 2>&1 || need+=(libclang-dev)
 if ! command -v python3 >/dev/null 2>&1; then
   need+=(python3 python3-venv)
 elif ! python3 -c 'import venv, ensurepip' >/dev/null 2>&1; then
@@ -60,3 +63,8 @@ elif [ "$rc" != 0 ]; then
   echo "scripts/test.sh: the Python tests failed (pytest exit status $rc)" >&2
   exit "$rc"
 fi
+
+# The independent check of the periodic triangulation (issue 3): the same tetrahedra as Qhull's
+# triangulation of the points with their images, away from the slab's faces.
+echo "scripts/test.sh: checking the triangulation against Qhull (bench-qhull, release build)"
+cargo test --release --locked --manifest-path bench-qhull/Cargo.toml

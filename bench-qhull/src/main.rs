@@ -178,6 +178,18 @@ fn cross_check(pts: &[Vec3], l: f64, images: &[Vec3]) -> Result<(usize, usize, u
     Ok((common, ours.len() - common, theirs.len() - common))
 }
 
+/// The points and their eight xy images, block `3 (ox + 1) + (oy + 1)` holding offset `(ox, oy)` (the
+/// order `cross_check` decodes).
+fn image_cloud(pts: &[Vec3], l: f64) -> Vec<Vec3> {
+    let mut images = Vec::with_capacity(9 * pts.len());
+    for ox in -1..=1 {
+        for oy in -1..=1 {
+            images.extend(pts.iter().map(|p| [p[0] + ox as f64 * l, p[1] + oy as f64 * l, p[2]]));
+        }
+    }
+    images
+}
+
 /// Median wall time of `reps` runs of `f` (s) and its last result.
 fn timed<T>(reps: usize, mut f: impl FnMut() -> Result<T, String>) -> Result<(f64, T), String> {
     let mut t = Vec::with_capacity(reps);
@@ -216,15 +228,7 @@ fn run() -> Result<(), String> {
     // (points, repetitions, repetitions of the 9x image cloud)
     for (n, reps, reps_images) in [(10_000usize, 5usize, 3usize), (100_000, 3, 1)] {
         let (pts, l) = points(n);
-        let mut images = Vec::with_capacity(9 * n);
-        for ox in -1..=1 {
-            for oy in -1..=1 {
-                images.extend(
-                    pts.iter()
-                        .map(|p| [p[0] + ox as f64 * l, p[1] + oy as f64 * l, p[2]]),
-                );
-            }
-        }
+        let images = image_cloud(&pts, l);
         let bx = PeriodicBox::new(l, l);
         let (te, tets_e) = timed(reps, || {
             PeriodicDelaunay::build(&pts, bx)
@@ -270,6 +274,25 @@ fn main() -> std::process::ExitCode {
         Err(e) => {
             eprintln!("bench-qhull: {e}");
             std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 3's independent check, run by `scripts/test.sh`: on random points in general position the
+    /// periodic triangulation and Qhull's triangulation of the points with their images have exactly the
+    /// same tetrahedra (hence the same edges) wherever the z closure cannot matter.
+    #[test]
+    fn periodic_tetrahedra_equal_qhull_away_from_the_slab_faces() {
+        for n in [500usize, 3000] {
+            let (pts, l) = points(n);
+            let (common, ours, theirs) = cross_check(&pts, l, &image_cloud(&pts, l)).unwrap();
+            eprintln!("{n} points: {common} tetrahedra in both, {ours} only ours, {theirs} only Qhull's");
+            assert!(common >= n, "too few interior tetrahedra compared: {common}");
+            assert_eq!((ours, theirs), (0, 0));
         }
     }
 }
