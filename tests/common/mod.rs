@@ -101,9 +101,19 @@ pub fn compile_and_link(build: &cc::Build, sources: &[PathBuf], exe: &Path, extr
 }
 
 /// Runs `exe` and returns (success, stdout, stderr).
+///
+/// The library search path starts with the folder of the cdylib this test linked: cargo's own
+/// `LD_LIBRARY_PATH` for tests lists the profile folder first, where a `cargo build` may have left an
+/// older copy of the library, and `LD_LIBRARY_PATH` wins over the executable's run path.
 pub fn run(exe: &Path, args: &[&str]) -> (bool, String, String) {
+    let mut path = cdylib_dir().into_os_string();
+    if let Some(old) = std::env::var_os("LD_LIBRARY_PATH") {
+        path.push(":");
+        path.push(old);
+    }
     let out = Command::new(exe)
         .args(args)
+        .env("LD_LIBRARY_PATH", path)
         .output()
         .expect("test program runs");
     (
