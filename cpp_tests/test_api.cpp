@@ -263,7 +263,7 @@ TEST(params_errors_name_the_parameter) {
     double value;
     const char* needle;
   } cases[] = {{"nu", 0.0, "`nu` = 0"},        {"dt", 0.0, "`dt` = 0"},          {"dt", -1e-3, "`dt` = -0.001"},
-               {"alpha", 0.0, "`alpha` = 0"},  {"k", -1.0, "`k` = -1"},          {"k_ghost", -2.0, "`k_ghost` = -2"},
+               {"alpha", 0.0, "`alpha` = 0"},  {"alpha", 0.5, "`alpha` = 0.5 must be >= 1"},  {"k", -1.0, "`k` = -1"},          {"k_ghost", -2.0, "`k_ghost` = -2"},
                {"cutoff", 0.0, "`cutoff` = 0"}, {"beta", NAN, "`beta` = NaN"},   {"nu", INFINITY, "`nu` = inf"},
                {"no_such", 1.0, "`no_such`"}};
   for (const Case& c : cases) {

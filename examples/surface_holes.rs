@@ -14,9 +14,13 @@ fn closed(tris: &[PeriodicTriangle], vertices: usize) -> bool {
     let mut c: HashMap<(u32, u32, [i32; 2]), i32> = HashMap::new();
     for t in tris {
         for k in 0..3 {
-            let (a, b) = ((t.v[k], t.shift[k]), (t.v[(k + 1) % 3], t.shift[(k + 1) % 3]));
+            let (a, b) = (
+                (t.v[k], t.shift[k]),
+                (t.v[(k + 1) % 3], t.shift[(k + 1) % 3]),
+            );
             let (a, b) = if a.0 <= b.0 { (a, b) } else { (b, a) };
-            *c.entry((a.0, b.0, [b.1[0] - a.1[0], b.1[1] - a.1[1]])).or_insert(0) += 1;
+            *c.entry((a.0, b.0, [b.1[0] - a.1[0], b.1[1] - a.1[1]]))
+                .or_insert(0) += 1;
         }
     }
     tris.len() == 2 * vertices && c.values().all(|&v| v == 2)
@@ -26,8 +30,13 @@ fn closed(tris: &[PeriodicTriangle], vertices: usize) -> bool {
 /// z gap), in node indices.
 fn cells_only_surface(m: &Model) -> Vec<PeriodicTriangle> {
     let t = m.tissue();
-    let cells: Vec<usize> = (0..t.len()).filter(|&i| t.kinds()[i] != Kind::Ghost).collect();
-    let pos: Vec<_> = cells.iter().map(|&i| t.periodic_box().wrap(t.positions()[i]).0).collect();
+    let cells: Vec<usize> = (0..t.len())
+        .filter(|&i| t.kinds()[i] != Kind::Ghost)
+        .collect();
+    let pos: Vec<_> = cells
+        .iter()
+        .map(|&i| t.periodic_box().wrap(t.positions()[i]).0)
+        .collect();
     let kinds: Vec<Kind> = cells.iter().map(|&i| t.kinds()[i]).collect();
     let tri = PeriodicDelaunay::build(&pos, t.periodic_box()).unwrap();
     let mut out = Vec::new();
@@ -35,13 +44,19 @@ fn cells_only_surface(m: &Model) -> Vec<PeriodicTriangle> {
         let z0 = f.vertices[0].1[2];
         if kinds[f.opposite.0 as usize] != Kind::Stromal
             || f.opposite.1[2] != z0
-            || !f.vertices.iter().all(|v| kinds[v.0 as usize] == Kind::Epithelial && v.1[2] == z0)
+            || !f
+                .vertices
+                .iter()
+                .all(|v| kinds[v.0 as usize] == Kind::Epithelial && v.1[2] == z0)
         {
             continue;
         }
         let o = f.vertices[0].1;
-        let mut key: Vec<(u32, [i32; 2])> =
-            f.vertices.iter().map(|v| (cells[v.0 as usize] as u32, [v.1[0] - o[0], v.1[1] - o[1]])).collect();
+        let mut key: Vec<(u32, [i32; 2])> = f
+            .vertices
+            .iter()
+            .map(|v| (cells[v.0 as usize] as u32, [v.1[0] - o[0], v.1[1] - o[1]]))
+            .collect();
         key.sort();
         let b = key[0].1;
         out.push(PeriodicTriangle {
@@ -58,10 +73,28 @@ fn main() {
     for amp in [0.1, 0.25] {
         let (mut all0, mut all1, mut cell0, mut cell1) = (0, 0, 0, 0);
         for seed in 1..=20 {
-            let t = new_lattice(LatticeSize { nx: 8, ny: 10, nz: 2, ng: 1 }, [amp; 3], Params::default(), seed).unwrap();
+            let t = new_lattice(
+                LatticeSize {
+                    nx: 8,
+                    ny: 10,
+                    nz: 2,
+                    ng: 1,
+                },
+                [amp; 3],
+                Params::default(),
+                seed,
+            )
+            .unwrap();
             let mut m = Model::new(t).unwrap();
-            let e = m.tissue().kinds().iter().filter(|k| **k == Kind::Epithelial).count();
-            let surface = |m: &Model| epithelial_surface(m.connectivity().triangulation(), m.tissue().kinds());
+            let e = m
+                .tissue()
+                .kinds()
+                .iter()
+                .filter(|k| **k == Kind::Epithelial)
+                .count();
+            let surface = |m: &Model| {
+                epithelial_surface(m.connectivity().triangulation(), m.tissue().kinds())
+            };
             all0 += closed(&surface(&m), e) as usize;
             cell0 += closed(&cells_only_surface(&m), e) as usize;
             m.step(500).unwrap();

@@ -128,7 +128,7 @@ typedef struct {
    */
   double rest_length;
   /**
-   * Exponent `alpha` of the bending potential `beta |G|^alpha`.
+   * Exponent `alpha` of the bending potential `beta |G|^alpha` (>= 1).
    */
   double alpha;
   /**

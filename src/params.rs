@@ -25,7 +25,7 @@ pub struct Params {
     pub k_ghost: f64,
     /// Rest length of ordinary springs and ghost springs (CD).
     pub rest_length: f64,
-    /// Exponent `alpha` of the bending potential `beta |G|^alpha`.
+    /// Exponent `alpha` of the bending potential `beta |G|^alpha` (>= 1).
     pub alpha: f64,
     /// Bending stiffness `beta` (`= rho k`).
     pub beta: f64,
@@ -96,6 +96,8 @@ enum Domain {
     Positive,
     /// `>= 0`
     NonNegative,
+    /// `>= 1` (the bending exponent: below 1 the force `|G|^(alpha - 1)` is unbounded as a vertex flattens)
+    AtLeastOne,
 }
 
 type Field = (
@@ -120,7 +122,7 @@ const FIELDS: &[Field] = fields![
     cutoff: Positive,
     k_ghost: NonNegative,
     rest_length: Positive,
-    alpha: Positive,
+    alpha: AtLeastOne,
     beta: NonNegative,
     dt: Positive,
     division_separation: Positive,
@@ -230,6 +232,9 @@ fn check_domain(name: &str, dom: Domain, v: f64) -> Result<()> {
         Domain::Positive if v <= 0.0 => Err(Error::invalid(format!(
             "parameter `{name}` = {v} must be > 0"
         ))),
+        Domain::AtLeastOne if v < 1.0 => Err(Error::invalid(format!(
+            "parameter `{name}` = {v} must be >= 1 (for alpha < 1 the bending force |G|^(alpha-1) is unbounded as a vertex flattens)"
+        ))),
         Domain::NonNegative if v < 0.0 => Err(Error::invalid(format!(
             "parameter `{name}` = {v} must be >= 0"
         ))),
@@ -268,6 +273,9 @@ mod tests {
             assert_eq!(p, before);
         }
         assert!(p.set("nope", 1.0).unwrap_err().to_string().contains("nope"));
+        let e = p.set("alpha", 0.5).unwrap_err().to_string();
+        assert!(e.contains("`alpha` = 0.5") && e.contains(">= 1"), "{e}");
+        p.set("alpha", 1.0).unwrap();
         p.set("cycle_max", 20.0).unwrap();
         assert_eq!(p.cycle_max, 20.0);
         assert!(p.set("cycle_min", 30.0).is_err());
