@@ -184,7 +184,10 @@ fn image_cloud(pts: &[Vec3], l: f64) -> Vec<Vec3> {
     let mut images = Vec::with_capacity(9 * pts.len());
     for ox in -1..=1 {
         for oy in -1..=1 {
-            images.extend(pts.iter().map(|p| [p[0] + ox as f64 * l, p[1] + oy as f64 * l, p[2]]));
+            images.extend(
+                pts.iter()
+                    .map(|p| [p[0] + ox as f64 * l, p[1] + oy as f64 * l, p[2]]),
+            );
         }
     }
     images
@@ -290,8 +293,13 @@ mod tests {
         for n in [500usize, 3000] {
             let (pts, l) = points(n);
             let (common, ours, theirs) = cross_check(&pts, l, &image_cloud(&pts, l)).unwrap();
-            eprintln!("{n} points: {common} tetrahedra in both, {ours} only ours, {theirs} only Qhull's");
-            assert!(common >= n, "too few interior tetrahedra compared: {common}");
+            eprintln!(
+                "{n} points: {common} tetrahedra in both, {ours} only ours, {theirs} only Qhull's"
+            );
+            assert!(
+                common >= n,
+                "too few interior tetrahedra compared: {common}"
+            );
             assert_eq!((ours, theirs), (0, 0));
         }
     }
