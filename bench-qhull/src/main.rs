@@ -37,18 +37,23 @@ fn points(n: usize) -> (Vec<Vec3>, f64) {
     (p, l)
 }
 
-/// Qhull's Delaunay tetrahedralisation of `pts`; returns the number of tetrahedra.
-fn qhull_delaunay(pts: &[Vec3]) -> Result<usize, String> {
-    let mut coords: Vec<f64> = pts.iter().flatten().copied().collect();
-    let qh = QhBuilder::default()
+/// Qhull's Delaunay tetrahedralisation of `coords` (flat xyz) with MODEL.md's typed setters.
+fn qhull_typed(coords: &mut [f64]) -> Result<Qh<'_>, String> {
+    QhBuilder::default()
         .capture_stderr(false)
         .delaunay(true)
         .project_delaunay(true)
         .at_infinity(true)
         .triangulate(true)
         .keep_coplanar(true)
-        .build(3, &mut coords)
-        .map_err(|e| e.to_string())?;
+        .build(3, coords)
+        .map_err(|e| e.to_string())
+}
+
+/// Qhull's Delaunay tetrahedralisation of `pts`; returns the number of tetrahedra.
+fn qhull_delaunay(pts: &[Vec3]) -> Result<usize, String> {
+    let mut coords: Vec<f64> = pts.iter().flatten().copied().collect();
+    let qh = qhull_typed(&mut coords)?;
     Ok(qh
         .simplices()
         .filter(|f| !f.is_sentinel() && !f.upper_delaunay())
@@ -129,15 +134,7 @@ fn cross_check(pts: &[Vec3], l: f64, images: &[Vec3]) -> Result<(usize, usize, u
         })
         .collect();
     let mut coords: Vec<f64> = images.iter().flatten().copied().collect();
-    let qh = QhBuilder::default()
-        .capture_stderr(false)
-        .delaunay(true)
-        .project_delaunay(true)
-        .at_infinity(true)
-        .triangulate(true)
-        .keep_coplanar(true)
-        .build(3, &mut coords)
-        .map_err(|e| e.to_string())?;
+    let qh = qhull_typed(&mut coords)?;
     let mut theirs = HashSet::new();
     for f in qh
         .simplices()

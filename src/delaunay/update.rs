@@ -93,14 +93,7 @@ impl PeriodicDelaunay {
             Ok(0) => Ok(UpdateOutcome::Kept),
             Ok(flips) => Ok(UpdateOutcome::Repaired { flips }),
             Err(reason) => {
-                match PeriodicDelaunay::build_with(
-                    points,
-                    pbox,
-                    &Options {
-                        gap: self.gap,
-                        lz: None,
-                    },
-                ) {
+                match PeriodicDelaunay::build_with(points, pbox, &self.rebuild_options()) {
                     Ok(t) => {
                         *self = t;
                         Ok(UpdateOutcome::Rebuilt(reason))
@@ -574,21 +567,21 @@ impl Mesh<'_> {
 }
 
 impl PeriodicDelaunay {
+    /// The options of a rebuild from this triangulation: its gap, a z period recomputed from the points.
+    fn rebuild_options(&self) -> Options {
+        Options {
+            gap: self.gap,
+            lz: None,
+        }
+    }
+
     /// Adds a node at `point` (inside the box) as node `num_nodes()`, and returns its index.
     /// Implemented as a rebuild on the stored positions (those of the last build or update), so the
     /// z period is recomputed; incremental insertion is future work. On error nothing changes.
     pub fn insert(&mut self, point: Vec3) -> Result<u32, DelaunayError> {
         let mut pts = self.positions.clone();
         pts.push(point);
-        let t = PeriodicDelaunay::build_with(
-            &pts,
-            self.periodic_box(),
-            &Options {
-                gap: self.gap,
-                lz: None,
-            },
-        )?;
-        *self = t;
+        *self = PeriodicDelaunay::build_with(&pts, self.periodic_box(), &self.rebuild_options())?;
         Ok((self.n - 1) as u32)
     }
 
@@ -601,15 +594,7 @@ impl PeriodicDelaunay {
         }
         let mut pts = self.positions.clone();
         pts.swap_remove(node as usize);
-        let t = PeriodicDelaunay::build_with(
-            &pts,
-            self.periodic_box(),
-            &Options {
-                gap: self.gap,
-                lz: None,
-            },
-        )?;
-        *self = t;
+        *self = PeriodicDelaunay::build_with(&pts, self.periodic_box(), &self.rebuild_options())?;
         Ok(())
     }
 
