@@ -11,7 +11,9 @@
 //! the stored positions for as long as the connectivity is kept.
 
 use crate::delaunay::predicates::Frame;
-use crate::delaunay::{DelaunayError, Image, Options, PeriodicDelaunay, UpdateOutcome, FACE};
+use crate::delaunay::{
+    Certificate, DelaunayError, Image, Options, PeriodicDelaunay, UpdateOutcome,
+};
 use crate::error::{Error, Result};
 use crate::geometry::{PeriodicBox, PeriodicEdge, PeriodicTriangle, Shift, Vec3};
 use crate::tissue::Kind;
@@ -30,6 +32,38 @@ pub struct Connectivity {
     surface: Vec<PeriodicTriangle>,
     /// Scratch frame of the Delaunay check (base = the stored positions).
     frame: Frame,
+    /// Which predicates the check must test while the nodes stay near the certificate's reference
+    /// (`None` until the first check; see `delaunay::certificate`).
+    cert: Option<Certificate>,
+    /// Scratch of the check: node displacements, their maxima per tetrahedron, the selected predicates.
+    scratch: (Vec<f64>, Vec<f64>, Vec<(u32, u8)>),
+    /// Counters of the checks made (diagnostics and benchmarks).
+    stats: CheckStats,
+}
+
+/// What the Delaunay checks of a connectivity have done since it was built.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CheckStats {
+    /// Checks made.
+    pub checks: u64,
+    /// Exact predicate evaluations (orientations and in-sphere tests) they made.
+    pub tested: u64,
+    /// Predicates they would have made without the certificate.
+    pub total: u64,
+    /// Certificates computed from scratch (every predicate's tolerance).
+    pub renewals: u64,
+    /// Checks since the last renewal.
+    pub since_renewal: u64,
+}
+
+/// The outcome of the exact check of a maintained triangulation against moved positions.
+enum Check {
+    /// Every tetrahedron positive and every face locally Delaunay.
+    Delaunay,
+    /// Every tetrahedron positive; these faces `(t, k)` are not locally Delaunay.
+    Fails(Vec<(u32, u8)>),
+    /// A tetrahedron is flat or inverted (or the complex is inconsistent): flips cannot repair it.
+    Invalid,
 }
 
 /// Maps a triangulation error to the engine's error, keeping its message.
@@ -92,17 +126,37 @@ impl Connectivity {
             edges: Vec::new(),
             surface: Vec::new(),
             frame,
+            cert: None,
+            scratch: (Vec::new(), Vec::new(), Vec::new()),
+            stats: CheckStats::default(),
         };
         c.reframe();
         Ok(c)
     }
 
     /// Brings the connectivity up to date with moved nodes: kept when it is still Delaunay
-    /// ([`Connectivity::is_delaunay`]), otherwise repaired by flips or rebuilt by the triangulation's
-    /// `update`. On error nothing changes.
+    /// ([`Connectivity::is_delaunay`]); otherwise repaired in place by flips from the failing faces
+    /// (`PeriodicDelaunay::repair_mapped`), or, when that cannot be done (a tetrahedron inverted, a face
+    /// no flip removes), repaired or rebuilt by the triangulation's `update`. On error nothing changes.
     pub fn refresh(&mut self, pos: &[Vec3], kinds: &[Kind]) -> Result<UpdateOutcome> {
-        if self.is_delaunay(pos) {
-            return Ok(UpdateOutcome::Kept);
+        match self.check(pos) {
+            Check::Delaunay => return Ok(UpdateOutcome::Kept),
+            Check::Fails(seeds) => {
+                if let Ok(rep) = self
+                    .tri
+                    .repair_mapped(&self.frame, &self.wrap_shift, &seeds)
+                {
+                    match self.cert.as_mut() {
+                        Some(c) => self.tri.recertify(c, &rep.changed),
+                        None => self.renew_certificate(),
+                    }
+                    self.tri_edges = self.tri.periodic_edges();
+                    self.tri_surface = epithelial_surface(&self.tri, kinds);
+                    self.reframe();
+                    return Ok(UpdateOutcome::Repaired { flips: rep.flips });
+                }
+            }
+            Check::Invalid => {}
         }
         let bbox = self.tri.periodic_box();
         let mut wrapped = Vec::with_capacity(pos.len());
@@ -116,11 +170,19 @@ impl Connectivity {
         let outcome = tri.update(&wrapped).map_err(geometry_error)?;
         self.tri = tri;
         self.wrap_shift = shifts;
+        self.renew_certificate();
         self.tri_edges = self.tri.periodic_edges();
         self.tri_surface = epithelial_surface(&self.tri, kinds);
         self.frame.len = [bbox.lx, bbox.ly, self.tri.lz()];
         self.reframe();
         Ok(outcome)
+    }
+
+    /// A new certificate with the triangulation's own positions as reference.
+    fn renew_certificate(&mut self) {
+        self.cert = Some(self.tri.certificate(self.tri.positions().to_vec()));
+        self.stats.renewals += 1;
+        self.stats.since_renewal = 0;
     }
 
     /// Recomputes the stored-frame edges and triangles from the triangulation's and the wrap shifts.
@@ -165,50 +227,129 @@ impl Connectivity {
     /// tetrahedron positively oriented and every face locally Delaunay (the far vertex of the neighbour
     /// outside the circumsphere, in the perturbed sense), with the exact predicates of the build. On a valid
     /// triangulation local Delaunay implies Delaunay, so this is exact and needs no search.
+    ///
+    /// While every node is within the certificate's skin of its reference position, only the watched
+    /// predicates are tested (the others are certified unchanged, see `delaunay::certificate`); otherwise
+    /// everything is tested, and on success the certificate is renewed at `pos`. The answer is the same
+    /// either way.
     pub fn is_delaunay(&mut self, pos: &[Vec3]) -> bool {
+        matches!(self.check(pos), Check::Delaunay)
+    }
+
+    /// The check of [`Connectivity::is_delaunay`], with the failing faces.
+    ///
+    /// With a certificate, only the predicates it does not spare are tested. The certificate is renewed
+    /// at the current positions (every tolerance recomputed, a few times the cost of testing everything)
+    /// when there is none, or when more than an eighth of the predicates had to be tested and at least 8
+    /// checks have passed since the last renewal (so fast motion does not renew every step).
+    fn check(&mut self, pos: &[Vec3]) -> Check {
         if pos.len() != self.wrap_shift.len() {
-            return false;
+            return Check::Invalid;
         }
         self.frame.base.clear();
         self.frame.base.extend_from_slice(pos);
+        let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
         let ws = &self.wrap_shift;
-        // The triangulation's image (v, o) is the stored position of v plus (o - s_v) periods.
-        let map = |im: Image| -> Image {
-            let s = ws[im.0 as usize];
-            (im.0, [im.1[0] - s[0], im.1[1] - s[1], im.1[2]])
+        // Node i's position in the triangulation's frame (rounded; only compared with the tolerances).
+        let current = |i: usize| -> Vec3 {
+            let s = ws[i];
+            [
+                pos[i][0] - s[0] as f64 * lx,
+                pos[i][1] - s[1] as f64 * ly,
+                pos[i][2],
+            ]
         };
-        let tets = self.tri.tetrahedra();
-        for (t, v) in tets.iter().enumerate() {
-            let v = v.map(map);
-            // Robust's convention: orient3d(b, a, c, d) > 0 for a positively oriented tetrahedron.
-            let rv = [v[1], v[0], v[2], v[3]];
-            if self.frame.orient3d(rv) <= 0 {
-                return false;
+        let n_tets = self.tri.tetrahedra().len();
+        let total = 3 * n_tets; // orientations plus faces counted once
+        let mut items = std::mem::take(&mut self.scratch.2);
+        match &self.cert {
+            Some(c) if c.tol.len() == n_tets => {
+                let (delta, dm) = (&mut self.scratch.0, &mut self.scratch.1);
+                c.select(&self.tri, current, delta, dm, &mut items);
             }
-            for k in 0..4 {
-                let (u, sh) = self.tri.adjacent(t, k);
-                if u < t {
-                    continue; // each face once
-                }
-                let w = tets[u];
-                let face = FACE[k].map(|m| tets[t][m]);
-                let Some(far) = w
-                    .iter()
-                    .map(|&(m, o)| (m, [o[0] + sh[0], o[1] + sh[1], o[2] + sh[2]]))
-                    .find(|x| !face.contains(x))
-                else {
-                    return false;
-                };
-                if self
-                    .frame
-                    .insphere_sos([rv[0], rv[1], rv[2], rv[3], map(far)])
-                    > 0
-                {
-                    return false;
+            _ => {
+                items.clear();
+                for t in 0..n_tets as u32 {
+                    items.extend((0..5u8).map(|k| (t, k)));
                 }
             }
         }
-        true
+        let check = self.test(items.iter().copied());
+        let tested = items
+            .iter()
+            .filter(|&&(t, k)| k == 4 || self.tri.adjacent(t as usize, k as usize).0 >= t as usize)
+            .count();
+        self.scratch.2 = items;
+        self.stats.checks += 1;
+        self.stats.tested += tested as u64;
+        self.stats.total += total as u64;
+        self.stats.since_renewal += 1;
+        let renew = match &self.cert {
+            Some(c) if c.tol.len() == n_tets => 8 * tested > total && self.stats.since_renewal >= 8,
+            _ => true,
+        };
+        if renew && !matches!(check, Check::Invalid) {
+            let reference: Vec<Vec3> = (0..pos.len()).map(current).collect();
+            self.cert = Some(self.tri.certificate(reference));
+            self.stats.renewals += 1;
+            self.stats.since_renewal = 0;
+        }
+        check
+    }
+
+    /// Counters of the checks made since the connectivity was built.
+    pub fn check_stats(&self) -> CheckStats {
+        self.stats
+    }
+
+    /// The image `(v, o)` of the triangulation as an image of the stored positions.
+    #[inline]
+    fn stored(ws: &[Shift], im: Image) -> Image {
+        let s = ws[im.0 as usize];
+        (im.0, [im.1[0] - s[0], im.1[1] - s[1], im.1[2]])
+    }
+
+    /// Exact tests on `self.frame` of the predicates `(t, k)` (`k = 4`: orientation of `t`; a face is
+    /// tested from the smaller of its two tetrahedra only).
+    fn test(&self, items: impl Iterator<Item = (u32, u8)>) -> Check {
+        let ws = &self.wrap_shift;
+        let tets = self.tri.tetrahedra();
+        let mut fails = Vec::new();
+        for (t, k) in items {
+            let tu = t as usize;
+            let v = tets[tu].map(|im| Self::stored(ws, im));
+            // Robust's convention: orient3d(b, a, c, d) > 0 for a positively oriented tetrahedron.
+            let rv = [v[1], v[0], v[2], v[3]];
+            if k == 4 {
+                if self.frame.orient3d(rv) <= 0 {
+                    return Check::Invalid;
+                }
+                continue;
+            }
+            if self.tri.adjacent(tu, k as usize).0 < tu {
+                continue;
+            }
+            let Some(far) = self.tri.opposite(tu, k as usize) else {
+                return Check::Invalid;
+            };
+            if self
+                .frame
+                .insphere_sos([rv[0], rv[1], rv[2], rv[3], Self::stored(ws, far)])
+                > 0
+            {
+                fails.push((t, k));
+            }
+        }
+        if fails.is_empty() {
+            Check::Delaunay
+        } else {
+            Check::Fails(fails)
+        }
+    }
+
+    /// The skin certificate of the last check (diagnostics: how many predicates a check tests).
+    pub fn certificate(&self) -> Option<&Certificate> {
+        self.cert.as_ref()
     }
 
     /// The triangulation (of the wrapped positions).

@@ -93,3 +93,98 @@ fn cell_forces_are_minus_the_energy_gradient() {
     m.set_positions(&pos0).unwrap();
     assert!(worst < 1e-6, "relative error {worst}");
 }
+
+/// The maintained connectivity (skin-certified check, in-place flip repair) equals a fresh build of the
+/// positions it was refreshed for, at every step, on the relaxing tissues of the relaxation and migration scenes
+/// (nodes cross the periodic boundaries, faces flip, the certificate is renewed and patched).
+#[test]
+fn maintained_connectivity_equals_a_fresh_build_every_step() {
+    use epithelium::connectivity::Connectivity;
+    for (size, perturb, steps) in [([8, 10, 2, 1], 0.25, 200), ([12, 14, 3, 1], 0.1, 100)] {
+        let mut m = lattice(size, perturb, 3);
+        let mut repaired = 0;
+        for step in 0..steps {
+            let before = m.events().repairs;
+            // A step refreshes the connectivity for the positions it starts from, then moves the nodes.
+            let start = m.tissue().positions().to_vec();
+            m.step(1).unwrap();
+            repaired += (m.events().repairs > before) as u32;
+            let t = m.tissue();
+            let c = m.connectivity();
+            let fresh = Connectivity::build_with_period(
+                &start,
+                t.kinds(),
+                t.periodic_box(),
+                t.params().z_gap,
+                Some(c.triangulation().lz()),
+            )
+            .unwrap();
+            // The step ended by wrapping the positions, and the connectivity follows the wraps: express
+            // the fresh build's edges in the frame of the wrapped positions.
+            let bx = t.periodic_box();
+            let w: Vec<[i32; 2]> = start
+                .iter()
+                .zip(t.positions())
+                .map(|(a, b)| {
+                    [
+                        ((a[0] - b[0]) / bx.lx).round() as i32,
+                        ((a[1] - b[1]) / bx.ly).round() as i32,
+                    ]
+                })
+                .collect();
+            let mut fresh_edges: Vec<epithelium::geometry::PeriodicEdge> = fresh
+                .edges()
+                .iter()
+                .map(|e| {
+                    let (wi, wj) = (w[e.i as usize], w[e.j as usize]);
+                    epithelium::geometry::PeriodicEdge {
+                        i: e.i,
+                        j: e.j,
+                        shift: [e.shift[0] + wj[0] - wi[0], e.shift[1] + wj[1] - wi[1]],
+                    }
+                })
+                .collect();
+            fresh_edges.sort();
+            let only = |a: &[epithelium::geometry::PeriodicEdge],
+                        b: &[epithelium::geometry::PeriodicEdge]| {
+                a.iter()
+                    .filter(|e| !b.contains(e))
+                    .copied()
+                    .collect::<Vec<_>>()
+            };
+            assert!(
+                fresh_edges == c.edges(),
+                "{size:?} step {step}: edges only in the fresh build {:?}, only in the maintained one {:?}",
+                only(&fresh_edges, c.edges()),
+                only(c.edges(), &fresh_edges)
+            );
+            assert_eq!(
+                fresh.surface().len(),
+                c.surface().len(),
+                "{size:?} step {step}: S^E triangles"
+            );
+            assert_eq!(
+                fresh.triangulation().tetrahedra().len(),
+                c.triangulation().tetrahedra().len(),
+                "{size:?} step {step}: tetrahedra"
+            );
+        }
+        let s = m.connectivity().check_stats();
+        assert!(
+            repaired > 0,
+            "{size:?}: no step needed a repair; the test shows nothing"
+        );
+        assert_eq!(
+            m.events().rebuilds,
+            0,
+            "{size:?}: repairs fell back to rebuilds"
+        );
+        assert!(
+            s.tested * 4 < s.total,
+            "{size:?}: the certificate spared too little ({} of {})",
+            s.tested,
+            s.total
+        );
+        eprintln!("{size:?}: {repaired} repaired steps, checks {s:?}");
+    }
+}

@@ -554,7 +554,7 @@ fn finish(
             reason: format!("volumes sum to {vol}, box volume {want}"),
         });
     }
-    let (edges, nbr_start, nbr) = edges_and_neighbours(n, &tets);
+    let edges = edge_list(&tets);
     Ok(PeriodicDelaunay {
         n,
         lx,
@@ -566,23 +566,13 @@ fn finish(
         tets,
         adjacent,
         edges,
-        nbr_start,
-        nbr,
+        nbr: std::sync::OnceLock::new(),
         margin,
         rounds,
     })
 }
 
 /// The edge list and the CSR neighbour lists of a set of tetrahedra.
-pub(crate) fn edges_and_neighbours(
-    n: usize,
-    tets: &[[Image; 4]],
-) -> (Vec<Edge>, Vec<u32>, Vec<Image>) {
-    let edges = edge_list(tets);
-    let (nbr_start, nbr) = neighbours_from_edges(n, &edges);
-    (edges, nbr_start, nbr)
-}
-
 /// The CSR neighbour lists of an edge list.
 pub(crate) fn neighbours_from_edges(n: usize, edges: &[Edge]) -> (Vec<u32>, Vec<Image>) {
     let mut count = vec![0u32; n + 1];

@@ -34,10 +34,12 @@
 
 mod bowyer_watson;
 mod build;
+pub mod certificate;
 pub mod expansion;
 mod fxhash;
 mod grid;
 pub mod predicates;
+mod repair;
 mod update;
 mod validate;
 
@@ -45,7 +47,9 @@ mod validate;
 mod tests;
 
 use crate::geometry::{PeriodicBox, PeriodicEdge, PeriodicTriangle, Vec3};
+pub use certificate::Certificate;
 pub use predicates::Image;
+pub use repair::Repair;
 use std::fmt;
 pub use update::{RebuildReason, UpdateOutcome};
 
@@ -264,8 +268,8 @@ pub struct PeriodicDelaunay {
     /// `shift` to the offsets of `u` puts it in the frame of `t`.
     pub(crate) adjacent: Vec<[(u32, Offset); 4]>,
     pub(crate) edges: Vec<Edge>,
-    pub(crate) nbr_start: Vec<u32>,
-    pub(crate) nbr: Vec<Image>,
+    /// CSR neighbour lists, made from `edges` on first use (only tests and diagnostics read them).
+    pub(crate) nbr: std::sync::OnceLock<(Vec<u32>, Vec<Image>)>,
     /// Margin (x, y, z) of the image cloud of the last build, and how many cloud builds it took.
     pub(crate) margin: [f64; 3],
     pub(crate) rounds: usize,
@@ -348,12 +352,24 @@ impl PeriodicDelaunay {
     /// an image `(j, offset)` relative to node `i` at offset zero (gap-crossing ones included: their
     /// `offset[2] != 0`).
     pub fn neighbour_csr(&self) -> (&[u32], &[Image]) {
-        (&self.nbr_start, &self.nbr)
+        let (start, list) = self.csr();
+        (start, list)
     }
 
     /// The neighbours of node `i` (see [`Self::neighbour_csr`]).
     pub fn neighbours(&self, i: usize) -> &[Image] {
-        &self.nbr[self.nbr_start[i] as usize..self.nbr_start[i + 1] as usize]
+        let (start, list) = self.csr();
+        &list[start[i] as usize..start[i + 1] as usize]
+    }
+
+    fn csr(&self) -> &(Vec<u32>, Vec<Image>) {
+        self.nbr
+            .get_or_init(|| build::neighbours_from_edges(self.n, &self.edges))
+    }
+
+    /// Forgets the neighbour lists after the edges changed.
+    pub(crate) fn invalidate_neighbours(&mut self) {
+        self.nbr = std::sync::OnceLock::new();
     }
 
     /// Every (tetrahedron, face) pair with the opposite vertex; each triangle appears twice.

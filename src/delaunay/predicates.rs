@@ -103,6 +103,39 @@ impl Fe {
     }
 }
 
+impl Fe {
+    /// The largest `|x|` the enclosure allows.
+    #[inline]
+    fn max_abs(self) -> f64 {
+        self.v.abs() + self.e
+    }
+}
+
+/// `u x v` with error bounds.
+#[inline]
+fn fe_cross(u: &[Fe; 3], v: &[Fe; 3]) -> [Fe; 3] {
+    [
+        u[1].mul(v[2]).sub(u[2].mul(v[1])),
+        u[2].mul(v[0]).sub(u[0].mul(v[2])),
+        u[0].mul(v[1]).sub(u[1].mul(v[0])),
+    ]
+}
+
+/// The displacement (each coordinate) a value `v` of certain sign survives when every coordinate's
+/// derivative is bounded so that their absolute values sum to at most `bound`: `(|v| - e) / bound`,
+/// reduced by a relative `1e-9` for the rounding of this very computation, at most `top`.
+#[inline]
+fn tolerance(v: Fe, bound: f64, top: f64) -> f64 {
+    let margin = v.v.abs() - v.e * (1.0 + 1e-10);
+    if margin.is_nan() || margin <= 0.0 || !bound.is_finite() {
+        return 0.0;
+    }
+    if bound <= 0.0 {
+        return top;
+    }
+    (margin / bound * (1.0 - 1e-9)).min(top)
+}
+
 /// `(a - e) + k L` with its rounding error bound.
 #[inline]
 fn fe_diff(a: f64, e: f64, k: i32, l: f64) -> Fe {
@@ -178,6 +211,130 @@ impl Frame {
     pub(crate) fn ex_rel(&self, p: Image, o: Image) -> [Expansion; 3] {
         let (a, e) = (self.base[p.0 as usize], self.base[o.0 as usize]);
         [0, 1, 2].map(|k| ex_diff(a[k], e[k], p.1[k] - o.1[k], self.len[k]))
+    }
+
+    /// `fe_rel` with every coordinate difference widened by `spread`: the enclosure of the difference
+    /// for every placement of the two points within `spread / 2` of theirs (each coordinate).
+    #[inline]
+    fn fe_rel_spread(&self, p: Image, o: Image, spread: f64) -> [Fe; 3] {
+        self.fe_rel(p, o).map(|d| Fe {
+            v: d.v,
+            e: d.e + spread,
+        })
+    }
+
+    /// The sign of `orient3d(a, b, c, d)` if it is certified to be the same for every placement of the
+    /// four points within `skin` of theirs (each coordinate, max norm; offsets fixed), else `None`.
+    /// The floating-point evaluation carries a rigorous bound on the deviation: rounding, plus `2 skin`
+    /// on every coordinate difference, propagated through the products (`|xy - x'y'| <= |x| e_y +
+    /// |y| e_x + e_x e_y`).
+    pub fn orient3d_stable(&self, p: [Image; 4], skin: f64) -> Option<i32> {
+        let s = 2.0 * skin;
+        let (a, b, c) = (
+            self.fe_rel_spread(p[0], p[3], s),
+            self.fe_rel_spread(p[1], p[3], s),
+            self.fe_rel_spread(p[2], p[3], s),
+        );
+        fe_det3(&a, &b, &c).certain_sign()
+    }
+
+    /// As [`Frame::orient3d_stable`], for `insphere(a, b, c, d, e)`.
+    pub fn insphere_stable(&self, p: [Image; 5], skin: f64) -> Option<i32> {
+        let s = 2.0 * skin;
+        let r = [0, 1, 2, 3].map(|i| self.fe_rel_spread(p[i], p[4], s));
+        let l = r.map(|d| d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2])));
+        l[3].mul(fe_det3(&r[0], &r[1], &r[2]))
+            .sub(l[2].mul(fe_det3(&r[0], &r[1], &r[3])))
+            .add(l[1].mul(fe_det3(&r[0], &r[2], &r[3])))
+            .sub(l[0].mul(fe_det3(&r[1], &r[2], &r[3])))
+            .certain_sign()
+    }
+
+    /// How far the points of `orient3d(a, b, c, d)` can move (each coordinate, max norm) without the
+    /// sign changing: `Some((sign, tol))` with `tol <= top`, or `None` when the sign is not certain at
+    /// the points themselves. Rigorous by the mean value theorem: `|f(x') - f(x)| <= sum_j
+    /// max_box |df/dx_j| |x'_j - x_j|`, with the gradient enclosed over the whole `top` box by the
+    /// floating-point evaluation with error bounds (`fe_rel_spread`), and the value's rounding bounded.
+    pub fn orient3d_tolerance(&self, p: [Image; 4], top: f64) -> Option<(i32, f64)> {
+        let (a, b, c) = (
+            self.fe_rel(p[0], p[3]),
+            self.fe_rel(p[1], p[3]),
+            self.fe_rel(p[2], p[3]),
+        );
+        let v = fe_det3(&a, &b, &c);
+        let sign = v.certain_sign()?;
+        let s = 2.0 * top;
+        let (a, b, c) = (
+            self.fe_rel_spread(p[0], p[3], s),
+            self.fe_rel_spread(p[1], p[3], s),
+            self.fe_rel_spread(p[2], p[3], s),
+        );
+        let g = [fe_cross(&b, &c), fe_cross(&c, &a), fe_cross(&a, &b)];
+        let mut bound = 0.0;
+        for k in 0..3 {
+            let mut sum = Fe { v: 0.0, e: 0.0 };
+            for gi in &g {
+                bound += gi[k].max_abs();
+                sum = sum.add(gi[k]);
+            }
+            bound += sum.max_abs();
+        }
+        Some((sign, tolerance(v, bound, top)))
+    }
+
+    /// As [`Frame::orient3d_tolerance`], for `insphere(a, b, c, d, e)`: the gradient of the 4x4
+    /// determinant with rows `(d_i, |d_i|^2)`, `d_i = p_i - e`, is `C_ic + 2 C_i3 d_ic` in `p_i` (`C` its
+    /// cofactors) and minus their sum in `e`.
+    pub fn insphere_tolerance(&self, p: [Image; 5], top: f64) -> Option<(i32, f64)> {
+        let r = [0, 1, 2, 3].map(|i| self.fe_rel(p[i], p[4]));
+        let l = r.map(|d| d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2])));
+        let v = l[3]
+            .mul(fe_det3(&r[0], &r[1], &r[2]))
+            .sub(l[2].mul(fe_det3(&r[0], &r[1], &r[3])))
+            .add(l[1].mul(fe_det3(&r[0], &r[2], &r[3])))
+            .sub(l[0].mul(fe_det3(&r[1], &r[2], &r[3])));
+        let sign = v.certain_sign()?;
+        let s = 2.0 * top;
+        let r = [0, 1, 2, 3].map(|i| self.fe_rel_spread(p[i], p[4], s));
+        let rows: [[Fe; 4]; 4] = [0, 1, 2, 3].map(|i| {
+            let d = &r[i];
+            [
+                d[0],
+                d[1],
+                d[2],
+                d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2])),
+            ]
+        });
+        // Cofactor C_ic = (-1)^(i+c) M_ic, M_ic the minor without row i and column c.
+        const OTHER: [[usize; 3]; 4] = [[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]];
+        let cof = |i: usize, c: usize| -> Fe {
+            let (rs, cs) = (OTHER[i], OTHER[c]);
+            let m = |a: usize| [rows[rs[a]][cs[0]], rows[rs[a]][cs[1]], rows[rs[a]][cs[2]]];
+            let minor = fe_det3(&m(0), &m(1), &m(2));
+            if (i + c) % 2 == 0 {
+                minor
+            } else {
+                Fe {
+                    v: -minor.v,
+                    e: minor.e,
+                }
+            }
+        };
+        let mut bound = 0.0;
+        let mut sum = [Fe { v: 0.0, e: 0.0 }; 3];
+        for (i, row) in rows.iter().enumerate() {
+            let c3 = cof(i, 3);
+            let two = Fe { v: 2.0, e: 0.0 };
+            for k in 0..3 {
+                let g = cof(i, k).add(two.mul(c3).mul(row[k]));
+                bound += g.max_abs();
+                sum[k] = sum[k].add(g);
+            }
+        }
+        for x in &sum {
+            bound += x.max_abs();
+        }
+        Some((sign, tolerance(v, bound, top)))
     }
 
     /// Floating-point coordinates of an image (rounded; for geometry that needs no exactness).

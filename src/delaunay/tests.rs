@@ -1130,3 +1130,134 @@ fn lattice_ties_are_in_the_gap() {
         t.validate(&pts).unwrap();
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// Skin certificates.
+
+/// Every tolerance of a certificate is honoured: moving the points of a certified predicate to random
+/// corners of their tolerance box (each coordinate +-tol, the extreme placements) never changes its exact
+/// sign. On random points and on a perturbed lattice (near-degenerate), where most tolerances are a
+/// sizeable fraction of the top skin, so the test has something to fail on.
+#[test]
+fn certificate_tolerances_are_honoured_at_the_corners_of_their_boxes() {
+    let (lat, lb, _) = lattice(6, 6, 2, 1);
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let jittered: Vec<Vec3> = lat
+        .iter()
+        .map(|p| {
+            lb.wrap([
+                p[0] + rng.random_range(-0.05..0.05),
+                p[1] + rng.random_range(-0.05..0.05),
+                p[2] + rng.random_range(-0.05..0.05),
+            ])
+            .0
+        })
+        .collect();
+    let (rp, rb) = random_points(400, 5);
+    for (pts, b) in [(rp, rb), (jittered, lb)] {
+        let t = PeriodicDelaunay::build(&pts, b).unwrap();
+        let c = t.certificate(pts.clone());
+        let tols: Vec<f64> = c.tol.iter().flatten().map(|&x| x as f64).collect();
+        let sizeable = tols.iter().filter(|&&x| x > 0.25 * c.top).count();
+        assert!(
+            sizeable * 2 > tols.len(),
+            "only {sizeable} of {} tolerances above a quarter of the top skin",
+            tols.len()
+        );
+        let mut f = Frame {
+            base: pts.clone(),
+            len: [t.lx, t.ly, t.lz],
+        };
+        let mut checked = 0;
+        for (ti, v) in t.tetrahedra().iter().enumerate() {
+            let rv = [v[1], v[0], v[2], v[3]];
+            for k in 0..5 {
+                let tol = c.tol[ti][k] as f64;
+                if tol == 0.0 {
+                    continue;
+                }
+                let pts5: Vec<Image> = if k == 4 {
+                    rv.to_vec()
+                } else {
+                    let e = t.opposite(ti, k).unwrap();
+                    vec![rv[0], rv[1], rv[2], rv[3], e]
+                };
+                let nodes: Vec<u32> = pts5.iter().map(|x| x.0).collect();
+                for _ in 0..4 {
+                    for &nd in &nodes {
+                        let p = pts[nd as usize];
+                        f.base[nd as usize] = [0, 1, 2].map(|d| {
+                            p[d] + if rng.random_bool(0.5) { tol } else { -tol } * (1.0 - 1e-9)
+                        });
+                    }
+                    let sign = if k == 4 {
+                        f.orient3d([pts5[0], pts5[1], pts5[2], pts5[3]])
+                    } else {
+                        f.insphere([pts5[0], pts5[1], pts5[2], pts5[3], pts5[4]])
+                    };
+                    let want = if k == 4 { 1 } else { -1 };
+                    assert_eq!(sign, want, "tetrahedron {ti} predicate {k} tolerance {tol}");
+                    for &nd in &nodes {
+                        f.base[nd as usize] = pts[nd as usize];
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        eprintln!(
+            "{} tolerances, {sizeable} above a quarter of the top skin {:.3e}; {checked} corner placements",
+            tols.len(),
+            c.top
+        );
+    }
+}
+
+/// The tolerance is not wildly pessimistic: a predicate whose sign flips when its points move by `x`
+/// at a random corner has a tolerance below `x` (trivially) and, for most, above `x / 1000`.
+#[test]
+fn certificate_tolerances_are_within_three_orders_of_the_true_margin() {
+    let (pts, b) = random_points(300, 8);
+    let t = PeriodicDelaunay::build(&pts, b).unwrap();
+    let c = t.certificate(pts.clone());
+    let mut f = Frame {
+        base: pts.clone(),
+        len: [t.lx, t.ly, t.lz],
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let (mut found, mut close) = (0, 0);
+    for (ti, v) in t.tetrahedra().iter().enumerate() {
+        let rv = [v[1], v[0], v[2], v[3]];
+        let e = t.opposite(ti, 0).unwrap();
+        let q = [rv[0], rv[1], rv[2], rv[3], e];
+        let tol = c.tol[ti][0] as f64;
+        if tol == 0.0 || tol >= c.top {
+            continue;
+        }
+        // Smallest corner displacement (on a geometric ladder) that flips the sign, if any.
+        let dir: Vec<[f64; 3]> = (0..5)
+            .map(|_| [0, 1, 2].map(|_| if rng.random_bool(0.5) { 1.0 } else { -1.0 }))
+            .collect();
+        let mut x = tol;
+        while x < 1.0 {
+            for (m, im) in q.iter().enumerate() {
+                let p = pts[im.0 as usize];
+                f.base[im.0 as usize] = [0, 1, 2].map(|d| p[d] + x * dir[m][d]);
+            }
+            let s = f.insphere(q);
+            for im in &q {
+                f.base[im.0 as usize] = pts[im.0 as usize];
+            }
+            if s != -1 {
+                found += 1;
+                if tol > x / 1000.0 {
+                    close += 1;
+                }
+                break;
+            }
+            x *= 1.5;
+        }
+    }
+    eprintln!("{found} faces flipped by a corner move; tolerance within 1000x for {close}");
+    assert!(found > 20);
+    assert!(close * 10 >= found * 9, "{close} of {found}");
+}

@@ -22,9 +22,7 @@
 //! The z period stays fixed while the connectivity is kept; when the points' z range leaves less than
 //! half the gap, the triangulation is rebuilt with a new z period.
 
-use super::build::{
-    edges_and_neighbours, neighbours_from_edges, normalise, volume, volume_matches,
-};
+use super::build::{edge_list, normalise, volume, volume_matches};
 use super::predicates::{Frame, Image};
 use super::{DelaunayError, Edge, Offset, Options, PeriodicDelaunay};
 use crate::geometry::Vec3;
@@ -181,10 +179,12 @@ impl PeriodicDelaunay {
         let mut mesh = Mesh {
             corrupt: false,
             f: &f,
+            ws: None,
             alive: vec![true; tets.len()],
             tets,
             adj: self.adjacent.clone(),
             free: Vec::new(),
+            undo: None,
         };
         for v in &mesh.tets {
             if mesh.orient(*v) <= 0 {
@@ -196,7 +196,7 @@ impl PeriodicDelaunay {
         if !volume_matches(vol, want) {
             return Err(RebuildReason::Inverted);
         }
-        let mut queue: Vec<(u32, usize)> = Vec::new();
+        let mut queue: Vec<(u32, u8)> = Vec::new();
         // Each face once: the local Delaunay test of a face is the same from both of its tetrahedra
         // (the perturbed predicate is that of a generic lifting), so the side with the smaller index
         // decides, and a violation found there is repaired there.
@@ -206,36 +206,13 @@ impl PeriodicDelaunay {
                     continue;
                 }
                 if mesh.violates(t as u32, k)? {
-                    queue.push((t as u32, k));
+                    queue.push((t as u32, k as u8));
                 }
             }
         }
-        // Tetrahedra made by flips: the only ones whose faces can have changed.
-        let mut created: Vec<u32> = Vec::new();
-        let mut flips = 0;
-        let cap = 20 * mesh.tets.len() + 100;
-        while let Some((t, k)) = queue.pop() {
-            if !mesh.alive[t as usize] || !mesh.violates(t, k)? {
-                continue;
-            }
-            if let Some(new) = mesh.flip(t, k) {
-                flips += 1;
-                if flips > cap {
-                    return Err(RebuildReason::NotDelaunay);
-                }
-                for x in new {
-                    created.push(x);
-                    for j in 0..4 {
-                        queue.push((x, j));
-                    }
-                }
-            }
-        }
-        // Every face locally Delaunay, every tetrahedron positive (flips only make positive ones).
-        // Without flips the first pass already checked every face.
-        if mesh.corrupt {
-            return Err(RebuildReason::FlipFailed);
-        }
+        // Lawson's flips from the failing faces; the faces of every tetrahedron they made are verified,
+        // and so are the failing faces no flip could remove (they fail the repair: rebuilt).
+        let flips = super::repair::lawson(&mut mesh, &queue)?;
         let any_wrap = wraps.iter().any(|w| *w != [0, 0]);
         if flips == 0 {
             if any_wrap {
@@ -244,9 +221,7 @@ impl PeriodicDelaunay {
             self.positions = points.to_vec();
             return Ok(0);
         }
-        // Verify: every live tetrahedron links to live ones, and every face of a tetrahedron made by the
-        // flips is locally Delaunay (a face between two tetrahedra the flips did not touch passed the
-        // first pass and has not changed).
+        // Every live tetrahedron links to live ones.
         for t in 0..mesh.tets.len() {
             if !mesh.alive[t] {
                 continue;
@@ -255,18 +230,6 @@ impl PeriodicDelaunay {
                 let u = mesh.adj[t][k].0 as usize;
                 if u >= mesh.alive.len() || !mesh.alive[u] {
                     return Err(RebuildReason::FlipFailed);
-                }
-            }
-        }
-        created.sort_unstable();
-        created.dedup();
-        for &t in &created {
-            if !mesh.alive[t as usize] {
-                continue;
-            }
-            for k in 0..4 {
-                if mesh.violates(t, k)? {
-                    return Err(RebuildReason::NotDelaunay);
                 }
             }
         }
@@ -293,12 +256,10 @@ impl PeriodicDelaunay {
                 (index[u as usize], [0, 1, 2].map(|d| s[d] + at[d] - au[d]))
             }));
         }
-        let (edges, nbr_start, nbr) = edges_and_neighbours(self.n, &tets);
+        self.edges = edge_list(&tets);
         self.tets = tets;
         self.adjacent = adjacent;
-        self.edges = edges;
-        self.nbr_start = nbr_start;
-        self.nbr = nbr;
+        self.invalidate_neighbours();
         self.positions = points.to_vec();
         Ok(flips)
     }
@@ -331,20 +292,34 @@ impl PeriodicDelaunay {
             *e = Edge::between((e.i, [0, 0, 0]), (e.j, s));
         }
         self.edges.sort_unstable();
-        let (nbr_start, nbr) = neighbours_from_edges(self.n, &self.edges);
-        self.nbr_start = nbr_start;
-        self.nbr = nbr;
+        self.invalidate_neighbours();
     }
 }
 
 /// The triangulation being repaired: tetrahedra in the output orientation, each in its own frame.
-struct Mesh<'a> {
-    f: &'a Frame,
-    tets: Vec<[Image; 4]>,
-    adj: Vec<[(u32, Offset); 4]>,
-    alive: Vec<bool>,
-    free: Vec<u32>,
-    corrupt: bool,
+pub(super) struct Mesh<'a> {
+    pub(super) f: &'a Frame,
+    /// When set, the image `(v, o)` of the tetrahedra is the point `f.base[v] + (o - ws[v]) . L` (x, y):
+    /// the predicates read the frame through this renaming (see `repair.rs`).
+    pub(super) ws: Option<&'a [[i32; 2]]>,
+    pub(super) tets: Vec<[Image; 4]>,
+    pub(super) adj: Vec<[(u32, Offset); 4]>,
+    pub(super) alive: Vec<bool>,
+    pub(super) free: Vec<u32>,
+    pub(super) corrupt: bool,
+    /// Undo log (when `Some`): the first saved state of every pre-existing slot a flip writes, and
+    /// the slot count before the first flip.
+    pub(super) undo: Option<Undo>,
+}
+
+/// A slot's saved state: index, tetrahedron, adjacency, alive.
+pub(super) type Saved = (u32, [Image; 4], [(u32, Offset); 4], bool);
+
+/// What `Mesh::rollback` needs to restore the mesh as it was before the flips.
+pub(super) struct Undo {
+    pub(super) len: usize,
+    pub(super) saved: Vec<Saved>,
+    pub(super) stamp: Vec<bool>,
 }
 
 #[inline]
@@ -363,10 +338,50 @@ fn plus(a: Offset, b: Offset) -> Offset {
 }
 
 impl Mesh<'_> {
+    /// An image of the tetrahedra as an image of the frame.
+    #[inline]
+    fn map(&self, im: Image) -> Image {
+        match self.ws {
+            None => im,
+            Some(ws) => {
+                let s = ws[im.0 as usize];
+                (im.0, [im.1[0] - s[0], im.1[1] - s[1], im.1[2]])
+            }
+        }
+    }
+
     /// Exact sign of the output orientation `det[b-a, c-a, d-a]`.
     #[inline]
-    fn orient(&self, v: [Image; 4]) -> i32 {
+    pub(super) fn orient(&self, v: [Image; 4]) -> i32 {
+        let v = v.map(|x| self.map(x));
         self.f.orient3d([v[1], v[0], v[2], v[3]])
+    }
+
+    /// Saves slot `s` in the undo log the first time it is about to be written.
+    #[inline]
+    fn save(&mut self, s: u32) {
+        let Some(u) = self.undo.as_mut() else {
+            return;
+        };
+        let i = s as usize;
+        if i < u.len && !u.stamp[i] {
+            u.stamp[i] = true;
+            u.saved.push((s, self.tets[i], self.adj[i], self.alive[i]));
+        }
+    }
+
+    /// Restores the mesh as it was when the undo log was opened.
+    pub(super) fn rollback(&mut self) {
+        if let Some(u) = self.undo.take() {
+            for &(s, t, a, al) in u.saved.iter().rev() {
+                self.tets[s as usize] = t;
+                self.adj[s as usize] = a;
+                self.alive[s as usize] = al;
+            }
+            self.tets.truncate(u.len);
+            self.adj.truncate(u.len);
+            self.alive.truncate(u.len);
+        }
     }
 
     /// The neighbour across face `k` of `t`: (tetrahedron, shift into t's frame, its local index of
@@ -391,11 +406,12 @@ impl Mesh<'_> {
     }
 
     /// Whether face `k` of `t` is not locally Delaunay (perturbed, exact).
-    fn violates(&self, t: u32, k: usize) -> Result<bool, RebuildReason> {
+    pub(super) fn violates(&self, t: u32, k: usize) -> Result<bool, RebuildReason> {
         let Some((_, _, _, e)) = self.across(t, k) else {
             return Err(RebuildReason::Inverted);
         };
-        let v = self.tets[t as usize];
+        let v = self.tets[t as usize].map(|x| self.map(x));
+        let e = self.map(e);
         let q = [v[1], v[0], v[2], v[3], e];
         let exact = self.f.insphere(q);
         if exact != 0 {
@@ -412,14 +428,17 @@ impl Mesh<'_> {
     fn set_back(&mut self, x: u32, sigma: Offset, face: [Image; 3], slot: u32) {
         let fx = face.map(|p| minus(p, sigma));
         match (0..4).find(|&j| !fx.contains(&self.tets[x as usize][j])) {
-            Some(j) => self.adj[x as usize][j] = (slot, [-sigma[0], -sigma[1], -sigma[2]]),
+            Some(j) => {
+                self.save(x);
+                self.adj[x as usize][j] = (slot, [-sigma[0], -sigma[1], -sigma[2]])
+            }
             // Cannot happen for a consistent complex; the repair is then abandoned (rebuild).
             None => self.corrupt = true,
         }
     }
 
     /// A 2-3 or 3-2 flip removing face `k` of `t`, if one is possible; returns the new tetrahedra.
-    fn flip(&mut self, t: u32, k: usize) -> Option<Vec<u32>> {
+    pub(super) fn flip(&mut self, t: u32, k: usize) -> Option<Vec<u32>> {
         let (u, s, ku, e) = self.across(t, k)?;
         if u == t {
             return None;
@@ -460,6 +479,9 @@ impl Mesh<'_> {
                 return None;
             }
             let slots = [t, u, self.alloc()];
+            for &sl in &slots {
+                self.save(sl);
+            }
             for (i, &m) in ms.iter().enumerate() {
                 let slot = slots[i];
                 self.tets[slot as usize] = cand[i];
@@ -526,6 +548,9 @@ impl Mesh<'_> {
             return None;
         }
         let slots = [t, u];
+        self.save(t);
+        self.save(u);
+        self.save(v);
         for (n, &i) in keep.iter().enumerate() {
             let m = ms[i];
             let other = ms[keep[1 - n]];
@@ -555,7 +580,7 @@ impl Mesh<'_> {
         Some(slots.to_vec())
     }
 
-    fn alloc(&mut self) -> u32 {
+    pub(super) fn alloc(&mut self) -> u32 {
         if let Some(x) = self.free.pop() {
             return x;
         }

@@ -1,0 +1,180 @@
+//! Skin certificates: which predicates of a triangulation need re-testing after a small move.
+//!
+//! A maintained triangulation is Delaunay for new positions when every tetrahedron is still positively
+//! oriented and every face still locally Delaunay (see `update.rs`). Testing all of them exactly every
+//! step costs as much as the rest of the step. Most of them, though, are far from changing sign: at
+//! reference positions `r` (where the triangulation is Delaunay), each predicate is evaluated once in
+//! floating point with a rigorous enclosure of its value over every placement of the points within
+//! `skin` of `r` (each coordinate, max norm; see [`Frame::orient3d_stable`]). A predicate whose sign is
+//! certified over that whole box cannot change while every node stays within `skin` of its reference;
+//! the others are *watched*. So, while `max_i |p_i - r_i|_inf <= skin`, the triangulation is Delaunay for
+//! `p` if and only if every watched tetrahedron is positive and every watched face locally Delaunay,
+//! tested exactly (with the symbolic perturbation, as always). This is the classic Verlet-skin idea made
+//! exact: the result is the same as testing everything, only cheaper.
+//!
+//! Degenerate configurations (the exact lattice's cospherical quintuples) are never certified: they stay
+//! watched, and the exact test with its tie-break decides them every time.
+
+use super::predicates::{Frame, Image};
+use super::{PeriodicDelaunay, FACE};
+use crate::geometry::Vec3;
+
+/// The largest skin a certificate covers, as a fraction of the mean point spacing
+/// `(lx ly lz / n)^(1/3)`: each predicate's tolerance is at most this, and a move beyond it renews the
+/// certificate.
+pub(crate) const TOP_SKIN: f64 = 0.02;
+
+/// The certificate of a triangulation: reference positions and, for every tetrahedron, the tolerance
+/// of its four faces and of its orientation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Certificate {
+    /// Reference positions, in the triangulation's frame (its node offsets apply to them).
+    pub reference: Vec<Vec3>,
+    /// The largest tolerance, `TOP_SKIN` spacings.
+    pub top: f64,
+    /// `tol[t][k]`: how far (each coordinate) every point may move from its reference without face `k`
+    /// of tetrahedron `t` ceasing to be locally Delaunay (the same from both of its tetrahedra);
+    /// `tol[t][4]` the same for its positive orientation. 0 when not certified at all (degenerate).
+    pub tol: Vec<[f32; 5]>,
+}
+
+impl Certificate {
+    /// The predicates the current positions do not spare, into `out`: `(t, k)` with `k = 4` for the
+    /// orientation of `t`, each face once (from the smaller of its two tetrahedra). A predicate is spared
+    /// when every one of its points is within its tolerance of its reference: with `delta_i` node `i`'s
+    /// displacement (max norm, plus a relative `1e-6` for the rounding of `current`), the orientation of
+    /// `t` is tested when `max_{i in t} delta_i >= tol`, a face when the same maximum over both of its
+    /// tetrahedra is (a superset of its five points). Degenerate predicates (`tol = 0`) are always
+    /// tested. `delta` and `dm` are scratch. Returns how many nodes moved beyond the top skin.
+    pub fn select(
+        &self,
+        tri: &PeriodicDelaunay,
+        current: impl Fn(usize) -> Vec3,
+        delta: &mut Vec<f64>,
+        dm: &mut Vec<f64>,
+        out: &mut Vec<(u32, u8)>,
+    ) -> usize {
+        out.clear();
+        delta.clear();
+        let mut stale = 0;
+        for (i, r) in self.reference.iter().enumerate() {
+            let p = current(i);
+            let d = (p[0] - r[0])
+                .abs()
+                .max((p[1] - r[1]).abs())
+                .max((p[2] - r[2]).abs())
+                * (1.0 + 1e-6);
+            // NaN compares false everywhere: make it test everything.
+            let d = if d.is_nan() { f64::INFINITY } else { d };
+            if d > self.top {
+                stale += 1;
+            }
+            delta.push(d);
+        }
+        dm.clear();
+        dm.extend(
+            tri.tets
+                .iter()
+                .map(|v| v.iter().fold(0.0f64, |m, x| m.max(delta[x.0 as usize]))),
+        );
+        for (t, l) in self.tol.iter().enumerate() {
+            let d = dm[t];
+            if d >= l[4] as f64 {
+                out.push((t as u32, 4));
+            }
+            for (k, &lk) in l.iter().take(4).enumerate() {
+                let u = tri.adjacent[t][k].0 as usize;
+                if u < t {
+                    continue;
+                }
+                if d.max(dm.get(u).copied().unwrap_or(f64::INFINITY)) >= lk as f64 {
+                    out.push((t as u32, k as u8));
+                }
+            }
+        }
+        stale
+    }
+}
+
+/// A tolerance stored as `f32`, rounded down.
+fn down(x: f64) -> f32 {
+    let f = x as f32;
+    if f as f64 > x {
+        f32::from_bits(f.to_bits() - 1).max(0.0)
+    } else {
+        f
+    }
+}
+
+impl PeriodicDelaunay {
+    /// The mean point spacing `(lx ly lz / n)^(1/3)`.
+    pub fn spacing(&self) -> f64 {
+        (self.lx * self.ly * self.lz / self.n as f64).cbrt()
+    }
+
+    /// The vertex across face `k` of tetrahedron `t`, in `t`'s frame (`None` only on an inconsistent
+    /// complex).
+    pub fn opposite(&self, t: usize, k: usize) -> Option<Image> {
+        let (u, sh) = self.adjacent[t][k];
+        let face = FACE[k].map(|m| self.tets[t][m]);
+        self.tets
+            .get(u as usize)?
+            .iter()
+            .map(|&(m, o)| (m, [o[0] + sh[0], o[1] + sh[1], o[2] + sh[2]]))
+            .find(|x| !face.contains(x))
+    }
+
+    /// The certificate of this triangulation at `reference` (positions in its frame at which it is
+    /// Delaunay; not checked here).
+    pub fn certificate(&self, reference: Vec<Vec3>) -> Certificate {
+        debug_assert_eq!(reference.len(), self.n, "one reference position per node");
+        let mut c = Certificate {
+            reference,
+            top: TOP_SKIN * self.spacing(),
+            tol: vec![[0.0; 5]; self.tets.len()],
+        };
+        let all: Vec<u32> = (0..self.tets.len() as u32).collect();
+        self.recertify(&mut c, &all);
+        c
+    }
+
+    /// Recomputes the tolerances of the tetrahedra `slots` (orientation and all four faces, written on
+    /// both sides of each face) at the certificate's reference; resizes the certificate to the current
+    /// tetrahedra first.
+    pub fn recertify(&self, c: &mut Certificate, slots: &[u32]) {
+        c.tol.resize(self.tets.len(), [0.0; 5]);
+        let frame = Frame {
+            base: std::mem::take(&mut c.reference),
+            len: [self.lx, self.ly, self.lz],
+        };
+        let top = c.top;
+        for &t in slots {
+            let t = t as usize;
+            let v = self.tets[t];
+            // Robust's convention: orient3d(b, a, c, d) > 0 for a positively oriented tetrahedron.
+            let rv = [v[1], v[0], v[2], v[3]];
+            c.tol[t][4] = match frame.orient3d_tolerance(rv, top) {
+                Some((1, x)) => down(x),
+                _ => 0.0,
+            };
+            for k in 0..4 {
+                let x = match self.opposite(t, k) {
+                    Some(e) => match frame.insphere_tolerance([rv[0], rv[1], rv[2], rv[3], e], top)
+                    {
+                        Some((-1, x)) => down(x),
+                        _ => 0.0,
+                    },
+                    None => 0.0,
+                };
+                c.tol[t][k] = x;
+                let (u, sh) = self.adjacent[t][k];
+                let back = [-sh[0], -sh[1], -sh[2]];
+                if let Some(j) = (0..4).find(|&j| self.adjacent[u as usize][j] == (t as u32, back))
+                {
+                    c.tol[u as usize][j] = x;
+                }
+            }
+        }
+        c.reference = frame.base;
+    }
+}

@@ -1,0 +1,300 @@
+//! Local repair in place: Lawson flips started from the faces known to fail, for positions read
+//! through a renaming of the node offsets (the connectivity's stored positions, which may have wrapped
+//! since the triangulation's frame was fixed).
+//!
+//! `update` (in `update.rs`) re-checks every face, copies the mesh, and renumbers every tetrahedron;
+//! that is what a step costs when the check fails. Here the caller has already found the failing faces
+//! (with the skin certificate, `certificate.rs`, every other face is known to pass), so the flips start
+//! from them, only the tetrahedra the flips made are re-verified, the dead slots are filled from the
+//! end, only the changed tetrahedra are normalised, and the edge list is patched around the nodes whose
+//! tetrahedra changed. On any failure the flips are undone from a log and the caller falls back to
+//! `update`.
+
+use super::build::normalise;
+use super::predicates::{Frame, Image};
+use super::update::{Mesh, RebuildReason, Undo};
+use super::{Edge, Offset, PeriodicDelaunay};
+
+/// What a local repair did.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Repair {
+    /// Flips made (2-3 and 3-2).
+    pub flips: usize,
+    /// Final indices of the tetrahedra that are new or moved (their predicates need new certificates);
+    /// every other tetrahedron kept its index, vertices and frame.
+    pub changed: Vec<u32>,
+}
+
+impl PeriodicDelaunay {
+    /// Repairs the triangulation for the points `f.base`, read through the renaming `ws` (the image
+    /// `(v, o)` of the triangulation is the point `f.base[v] + (o - ws[v]) . L` in x and y; `f.len` must
+    /// be this triangulation's periods), by Lawson flips from `seeds` (faces `(t, k)` that may fail).
+    ///
+    /// Precondition, the caller's: every tetrahedron is positively oriented and every face not in
+    /// `seeds` is locally Delaunay at these points. Then, on success, every face is locally Delaunay
+    /// (the flips' new faces are re-verified exactly), so the triangulation is the Delaunay
+    /// triangulation of the points. `positions()` becomes the points in the triangulation's frame
+    /// (rounded: `base[v] - ws[v] . L`). On failure (a face that needs a 4-4 flip or that no flip can
+    /// remove, a flip that would touch one tetrahedron twice) nothing changes.
+    pub fn repair_mapped(
+        &mut self,
+        f: &Frame,
+        ws: &[[i32; 2]],
+        seeds: &[(u32, u8)],
+    ) -> Result<Repair, RebuildReason> {
+        debug_assert_eq!(f.base.len(), self.n);
+        debug_assert_eq!(ws.len(), self.n);
+        let n_t = self.tets.len();
+        let mut mesh = Mesh {
+            f,
+            ws: Some(ws),
+            tets: std::mem::take(&mut self.tets),
+            adj: std::mem::take(&mut self.adjacent),
+            alive: vec![true; n_t],
+            free: Vec::new(),
+            corrupt: false,
+            undo: Some(Undo {
+                len: n_t,
+                saved: Vec::new(),
+                stamp: vec![false; n_t],
+            }),
+        };
+        let result = lawson(&mut mesh, seeds);
+        let flips = match result {
+            Ok(flips) => flips,
+            Err(r) => {
+                mesh.rollback();
+                self.tets = mesh.tets;
+                self.adjacent = mesh.adj;
+                return Err(r);
+            }
+        };
+        let undo = mesh.undo.take().unwrap_or(Undo {
+            len: n_t,
+            saved: Vec::new(),
+            stamp: Vec::new(),
+        });
+        // Slots whose tetrahedron changed: new ones beyond the old length and saved ones whose vertices
+        // differ (a slot saved only for its adjacency keeps its tetrahedron).
+        let mut old_tets: Vec<[Image; 4]> = Vec::new();
+        let mut changed: Vec<u32> = Vec::new();
+        for &(s, t, _, alive) in &undo.saved {
+            if !alive || mesh.tets[s as usize] != t || !mesh.alive[s as usize] {
+                changed.push(s);
+                if alive {
+                    old_tets.push(t);
+                }
+            }
+        }
+        changed.extend(undo.len as u32..mesh.tets.len() as u32);
+        // Fill the dead slots from the end; the moved tetrahedra keep their frame.
+        let mut holes: Vec<u32> = changed
+            .iter()
+            .copied()
+            .filter(|&s| !mesh.alive[s as usize])
+            .collect();
+        holes.sort_unstable();
+        let mut renumber: Vec<(u32, u32)> = Vec::new();
+        for &h in &holes {
+            while mesh.tets.last().is_some() && !mesh.alive[mesh.tets.len() - 1] {
+                pop(&mut mesh);
+            }
+            if h as usize >= mesh.tets.len() {
+                break;
+            }
+            // `h` is dead and below the end, the last slot alive: it moves down into the hole.
+            let last = (mesh.tets.len() - 1) as u32;
+            move_slot(&mut mesh, last, h);
+            renumber.push((last, h));
+            pop(&mut mesh);
+        }
+        while mesh.tets.last().is_some() && !mesh.alive[mesh.tets.len() - 1] {
+            pop(&mut mesh);
+        }
+        let len = mesh.tets.len();
+        let mut changed: Vec<u32> = changed
+            .into_iter()
+            .map(|s| {
+                renumber
+                    .iter()
+                    .find(|&&(from, _)| from == s)
+                    .map_or(s, |&(_, to)| to)
+            })
+            .filter(|&s| (s as usize) < len)
+            .collect();
+        changed.extend(renumber.iter().map(|&(_, to)| to));
+        changed.sort_unstable();
+        changed.dedup();
+        // Normalise the frames of the changed tetrahedra and translate the shifts that refer to them.
+        let mut shift_of = vec![[0i32; 3]; changed.len()];
+        for (i, &t) in changed.iter().enumerate() {
+            let (nv, a) = normalise(mesh.tets[t as usize]);
+            mesh.tets[t as usize] = nv;
+            shift_of[i] = a;
+        }
+        let a_of = |t: u32| -> Offset { changed.binary_search(&t).map_or([0; 3], |i| shift_of[i]) };
+        for (i, &t) in changed.iter().enumerate() {
+            let at = shift_of[i];
+            for k in 0..4 {
+                let (u, s) = mesh.adj[t as usize][k];
+                let au = a_of(u);
+                let ns = [0, 1, 2].map(|d| s[d] + at[d] - au[d]);
+                mesh.adj[t as usize][k] = (u, ns);
+                if changed.binary_search(&u).is_err() {
+                    let back = [-s[0], -s[1], -s[2]];
+                    if let Some(j) = (0..4).find(|&j| mesh.adj[u as usize][j] == (t, back)) {
+                        mesh.adj[u as usize][j] = (t, [-ns[0], -ns[1], -ns[2]]);
+                    }
+                }
+            }
+        }
+        // Patch the edge list around the nodes whose tetrahedra changed.
+        let mut dirty = vec![false; self.n];
+        for v in old_tets
+            .iter()
+            .chain(changed.iter().map(|&t| &mesh.tets[t as usize]))
+        {
+            for x in v {
+                dirty[x.0 as usize] = true;
+            }
+        }
+        let mut fresh: Vec<Edge> = Vec::new();
+        for v in &mesh.tets {
+            if !v.iter().any(|x| dirty[x.0 as usize]) {
+                continue;
+            }
+            for i in 0..4 {
+                for j in i + 1..4 {
+                    if dirty[v[i].0 as usize] || dirty[v[j].0 as usize] {
+                        fresh.push(Edge::between(v[i], v[j]));
+                    }
+                }
+            }
+        }
+        fresh.sort_unstable();
+        fresh.dedup();
+        let kept: Vec<Edge> = self
+            .edges
+            .iter()
+            .copied()
+            .filter(|e| !dirty[e.i as usize] && !dirty[e.j as usize])
+            .collect();
+        self.edges = merge(kept, fresh);
+        self.tets = mesh.tets;
+        self.adjacent = mesh.adj;
+        self.invalidate_neighbours();
+        let (lx, ly) = (self.lx, self.ly);
+        for (i, p) in self.positions.iter_mut().enumerate() {
+            let b = f.base[i];
+            *p = [
+                b[0] - ws[i][0] as f64 * lx,
+                b[1] - ws[i][1] as f64 * ly,
+                b[2],
+            ];
+        }
+        Ok(Repair { flips, changed })
+    }
+}
+
+/// Lawson's queue from the seeds; then every face of every new tetrahedron is verified, and every
+/// failing face no flip could remove is checked again (an error if it still fails).
+pub(super) fn lawson(mesh: &mut Mesh<'_>, seeds: &[(u32, u8)]) -> Result<usize, RebuildReason> {
+    let mut queue: Vec<(u32, usize)> = seeds.iter().map(|&(t, k)| (t, k as usize)).collect();
+    let mut created: Vec<u32> = Vec::new();
+    // Failing faces no flip could remove (yet): checked again at the end.
+    let mut stuck: Vec<(u32, usize)> = Vec::new();
+    let mut flips = 0;
+    let cap = 20 * mesh.tets.len() + 100;
+    while let Some((t, k)) = queue.pop() {
+        if t as usize >= mesh.tets.len() || !mesh.alive[t as usize] || !mesh.violates(t, k)? {
+            continue;
+        }
+        let Some(new) = mesh.flip(t, k) else {
+            stuck.push((t, k));
+            continue;
+        };
+        flips += 1;
+        if flips > cap || mesh.corrupt {
+            return Err(RebuildReason::FlipFailed);
+        }
+        for x in new {
+            created.push(x);
+            for j in 0..4 {
+                queue.push((x, j));
+            }
+        }
+    }
+    if mesh.corrupt {
+        return Err(RebuildReason::FlipFailed);
+    }
+    created.sort_unstable();
+    created.dedup();
+    for &t in &created {
+        if !mesh.alive[t as usize] {
+            continue;
+        }
+        if mesh.orient(mesh.tets[t as usize]) <= 0 {
+            return Err(RebuildReason::Inverted);
+        }
+        for k in 0..4 {
+            let u = mesh.adj[t as usize][k].0 as usize;
+            if u >= mesh.alive.len() || !mesh.alive[u] {
+                return Err(RebuildReason::FlipFailed);
+            }
+            if mesh.violates(t, k)? {
+                return Err(RebuildReason::NotDelaunay);
+            }
+        }
+    }
+    for &(t, k) in &stuck {
+        if mesh.alive[t as usize] && mesh.violates(t, k)? {
+            return Err(RebuildReason::NotDelaunay);
+        }
+    }
+    Ok(flips)
+}
+
+fn pop(mesh: &mut Mesh<'_>) {
+    mesh.tets.pop();
+    mesh.adj.pop();
+    mesh.alive.pop();
+}
+
+/// Moves the live tetrahedron `from` into the dead slot `to`, repointing its neighbours.
+fn move_slot(mesh: &mut Mesh<'_>, from: u32, to: u32) {
+    let (f, t) = (from as usize, to as usize);
+    mesh.tets[t] = mesh.tets[f];
+    mesh.adj[t] = mesh.adj[f];
+    mesh.alive[t] = true;
+    mesh.alive[f] = false;
+    for k in 0..4 {
+        let (u, s) = mesh.adj[t][k];
+        if u == from {
+            // Adjacent to itself (a tiny box): the entry moves with it.
+            mesh.adj[t][k].0 = to;
+            continue;
+        }
+        let back = [-s[0], -s[1], -s[2]];
+        if let Some(j) = (0..4).find(|&j| mesh.adj[u as usize][j] == (from, back)) {
+            mesh.adj[u as usize][j].0 = to;
+        }
+    }
+}
+
+/// Merges two sorted, disjoint edge lists.
+fn merge(a: Vec<Edge>, b: Vec<Edge>) -> Vec<Edge> {
+    let mut out = Vec::with_capacity(a.len() + b.len());
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() && j < b.len() {
+        if a[i] <= b[j] {
+            out.push(a[i]);
+            i += 1;
+        } else {
+            out.push(b[j]);
+            j += 1;
+        }
+    }
+    out.extend_from_slice(&a[i..]);
+    out.extend_from_slice(&b[j..]);
+    out
+}
