@@ -240,7 +240,7 @@ impl Connectivity {
     ///
     /// With a certificate, only the predicates it does not spare are tested. The certificate is renewed
     /// at the current positions (every tolerance recomputed, a few times the cost of testing everything)
-    /// when there is none, or when more than an eighth of the predicates had to be tested and at least 8
+    /// when there is none, or when more than an eighth of the predicates had to be tested and at least 16
     /// checks have passed since the last renewal (so fast motion does not renew every step).
     fn check(&mut self, pos: &[Vec3]) -> Check {
         if pos.len() != self.wrap_shift.len() {
@@ -285,7 +285,9 @@ impl Connectivity {
         self.stats.total += total as u64;
         self.stats.since_renewal += 1;
         let renew = match &self.cert {
-            Some(c) if c.tol.len() == n_tets => 8 * tested > total && self.stats.since_renewal >= 8,
+            Some(c) if c.tol.len() == n_tets => {
+                8 * tested > total && self.stats.since_renewal >= 16
+            }
             _ => true,
         };
         if renew && !matches!(check, Check::Invalid) {

@@ -232,6 +232,7 @@ fn bench_step(b: &Budget) -> Result<(), String> {
     let mut f = vec![[0.0; 3]; n];
     let (mut step, mut conn, mut force) = (Vec::new(), Vec::new(), Vec::new());
     let (mut kept, mut repaired, mut flips, mut rebuilt) = (0, 0, 0, 0);
+    let (mut conn_kept, mut conn_repaired) = (Vec::new(), Vec::new());
     for _ in 0..b.steps {
         let mut c: Connectivity = m.connectivity().clone();
         let t0 = Instant::now();
@@ -247,10 +248,14 @@ fn bench_step(b: &Budget) -> Result<(), String> {
         force.push((t2 - t1).as_secs_f64());
         step.push((t3 - t2).as_secs_f64());
         match outcome {
-            UpdateOutcome::Kept => kept += 1,
+            UpdateOutcome::Kept => {
+                kept += 1;
+                conn_kept.push((t1 - t0).as_secs_f64());
+            }
             UpdateOutcome::Repaired { flips: k } => {
                 repaired += 1;
-                flips += k
+                flips += k;
+                conn_repaired.push((t1 - t0).as_secs_f64());
             }
             UpdateOutcome::Rebuilt(_) => rebuilt += 1,
         }
@@ -264,14 +269,26 @@ fn bench_step(b: &Budget) -> Result<(), String> {
     for (what, x) in [
         ("Model::step(1)", &mut step),
         ("  connectivity refresh", &mut conn),
+        ("    when kept", &mut conn_kept),
+        ("    when repaired", &mut conn_repaired),
         ("  Model::forces", &mut force),
     ] {
+        if x.is_empty() {
+            continue;
+        }
         let med = quantile(x, 0.5);
         let p90 = quantile(x, 0.9);
         println!("  {what:<24} median {:>10}  p90 {:>10}", us(med), us(p90));
     }
     println!(
         "  refresh outcomes: {kept} kept, {repaired} repaired ({flips} flips), {rebuilt} rebuilt"
+    );
+    let cs = m.connectivity().check_stats();
+    println!(
+        "  skin certificate: the model's {} checks tested {:.1}% of the predicates exactly, {} renewals",
+        cs.checks,
+        100.0 * cs.tested as f64 / cs.total.max(1) as f64,
+        cs.renewals
     );
     Ok(())
 }

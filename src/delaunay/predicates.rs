@@ -305,12 +305,29 @@ impl Frame {
                 d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2])),
             ]
         });
-        // Cofactor C_ic = (-1)^(i+c) M_ic, M_ic the minor without row i and column c.
+        // Cofactor C_ic = (-1)^(i+c) M_ic, M_ic the minor without row i and column c, from the 2x2
+        // minors of rows (0, 1) and of rows (2, 3): for columns p < q < r,
+        // M_0 = B_p c_qr - B_q c_pr + B_r c_pq (rows B, C, D), M_1 the same with A, and
+        // M_2 = D_p s_qr - D_q s_pr + D_r s_pq (rows A, B, D), M_3 the same with C.
+        let pair =
+            |x: &[Fe; 4], y: &[Fe; 4], a: usize, b: usize| x[a].mul(y[b]).sub(x[b].mul(y[a]));
+        let idx = |a: usize, b: usize| [0, 0, 1, 2, 0, 3, 4, 0, 0, 0, 5][a * 3 + b];
+        let cols = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)];
+        let s01 = cols.map(|(a, b)| pair(&rows[0], &rows[1], a, b));
+        let c23 = cols.map(|(a, b)| pair(&rows[2], &rows[3], a, b));
         const OTHER: [[usize; 3]; 4] = [[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]];
         let cof = |i: usize, c: usize| -> Fe {
-            let (rs, cs) = (OTHER[i], OTHER[c]);
-            let m = |a: usize| [rows[rs[a]][cs[0]], rows[rs[a]][cs[1]], rows[rs[a]][cs[2]]];
-            let minor = fe_det3(&m(0), &m(1), &m(2));
+            let [p, q, r] = OTHER[c];
+            let (x, m) = match i {
+                0 => (&rows[1], &c23),
+                1 => (&rows[0], &c23),
+                2 => (&rows[3], &s01),
+                _ => (&rows[2], &s01),
+            };
+            let minor = x[p]
+                .mul(m[idx(q, r)])
+                .sub(x[q].mul(m[idx(p, r)]))
+                .add(x[r].mul(m[idx(p, q)]));
             if (i + c) % 2 == 0 {
                 minor
             } else {
