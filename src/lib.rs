@@ -15,6 +15,7 @@ pub mod error;
 pub mod ffi;
 pub mod forces;
 pub mod geometry;
+pub mod host;
 pub mod integrate;
 pub mod io;
 pub mod lifecycle;
