@@ -84,6 +84,13 @@
 typedef struct Color Color;
 
 /**
+ * Opaque handle to a host-owned force field (`src/host.rs`): the host keeps its nodes and its time
+ * stepping and asks for the model forces once per step with `epi_field_compute`. Create with
+ * `epi_field_new`, release with `epi_field_free`. One field must not be used from two threads at once.
+ */
+typedef struct epi_field epi_field;
+
+/**
  * Opaque handle to a tissue. Create with `epi_tissue_new_lattice` or `epi_tissue_new`, release with
  * `epi_tissue_free`. One tissue must not be used from two threads at once; different tissues may.
  */
@@ -223,6 +230,41 @@ typedef struct {
    */
   uint64_t repairs;
 } epi_events;
+
+/**
+ * What one successful `epi_field_compute` did (read with `epi_field_last_call`).
+ */
+typedef struct {
+  /**
+   * Successful calls so far, this one included.
+   */
+  uint64_t calls;
+  /**
+   * Nodes of this call.
+   */
+  uint64_t nodes;
+  /**
+   * Ids this call inserted (not in the previous call).
+   */
+  uint64_t inserted;
+  /**
+   * Ids this call removed (in the previous call, not in this one).
+   */
+  uint64_t removed;
+  /**
+   * Ids present in both calls whose kind changed (re-inserted).
+   */
+  uint64_t kind_changes;
+  /**
+   * 1 if this call made its connectivity anew (first call, inserted, removed or re-kinded nodes, or a
+   * move that flips could not repair), else 0.
+   */
+  uint64_t rebuilt;
+  /**
+   * 2-3 / 3-2 flips that repaired the connectivity after a pure move (0 when it was kept or rebuilt).
+   */
+  uint64_t flips;
+} epi_field_report;
 
 /**
  * Local indices of the face opposite vertex `k`, ordered so that the face normal points at `k`
@@ -527,6 +569,89 @@ epi_status epi_tissue_ages(const epi_tissue *t, double *ages, size_t len);
  * The event counts since creation.
  */
 epi_status epi_tissue_events(const epi_tissue *t, epi_events *out);
+
+/**
+ * Creates a host-owned force field with `params` (NULL means defaults) in the periodic box
+ * `[0, box_x) x [0, box_y)` (z free), holding no nodes until the first `epi_field_compute`. The field reads
+ * the force parameters (`k`, `p_same`, `p_diff`, `cutoff`, `k_ghost`, `rest_length`, `alpha`, `beta`,
+ * `z_gap`); `nu`, `dt` and the turnover parameters are the host's business.
+ */
+epi_status epi_field_new(const epi_params *params,
+                         double box_x,
+                         double box_y,
+                         epi_field **out);
+
+/**
+ * Releases a field. NULL is a no-op.
+ */
+void epi_field_free(epi_field *f);
+
+/**
+ * The model forces on the host's current nodes: `n` nodes with positions `xyz` (3n finite doubles, any
+ * frame: wrapped into the box or not), `kinds` (n of EPI_GHOST, EPI_STROMAL, EPI_EPITHELIAL) and the
+ * host's own stable `ids` (n distinct values, any order). Writes into `fxyz` (len >= 3n), in the host's
+ * order, `-grad(U_s + U_b)` on cells and the ghost springs on ghosts.
+ *
+ * The connectivity is kept from call to call by id: the ids of the previous call (in any order) are a
+ * move, maintained by flips; ids never seen are inserted, ids missing are removed, ids whose kind changed
+ * are re-inserted (today each of these rebuilds the connectivity; `epi_field_last_call` says what
+ * happened). Between calls a node must move less than half a box length (its displacement is taken as
+ * the minimum image). All rest lengths are `rest_length`. On failure (duplicate ids, wrong lengths,
+ * non-finite values, unknown kinds, `EPI_ERR_GEOMETRY` for nodes with no valid connectivity) nothing
+ * changes: neither the field nor `fxyz`.
+ */
+epi_status epi_field_compute(epi_field *f,
+                             size_t n,
+                             const double *xyz,
+                             const int32_t *kinds,
+                             const uint64_t *ids,
+                             double *fxyz,
+                             size_t len);
+
+/**
+ * Nodes of the last successful `epi_field_compute` (0 before the first, and for NULL).
+ */
+size_t epi_field_len(const epi_field *f);
+
+/**
+ * What the last successful `epi_field_compute` did: calls so far, nodes, ids inserted, removed and
+ * re-kinded, whether the connectivity was made anew, flips of the repair (all 0 before the first call).
+ */
+epi_status epi_field_last_call(const epi_field *f,
+                               epi_field_report *out);
+
+/**
+ * `U_s` and `U_b` at the nodes of the last successful `epi_field_compute`. Either pointer may be NULL.
+ */
+epi_status epi_field_energy(const epi_field *f,
+                            double *spring,
+                            double *bending);
+
+/**
+ * `G_i` and `A_i` of the last call's nodes, in its order (0 off `S^E`); `len` >= n for each buffer.
+ */
+epi_status epi_field_curvature(const epi_field *f, double *g, double *area, size_t len);
+
+/**
+ * The edges of the last call as index pairs into its arrays (first < second, sorted), as
+ * `epi_tissue_edges`; `len = 0` asks for the length (2 per edge).
+ */
+epi_status epi_field_edges(const epi_field *f, uint32_t *pairs, size_t len, size_t *needed);
+
+/**
+ * The periodic image shift of each edge's second node, in the order of `epi_field_edges`: edge `e` joins
+ * `r_i` to `r_j + (shifts[2e] box_x, shifts[2e + 1] box_y, 0)` in the frame of the last call's `xyz`.
+ */
+epi_status epi_field_edge_shifts(const epi_field *f,
+                                 int32_t *shifts,
+                                 size_t len,
+                                 size_t *needed);
+
+/**
+ * The triangles of `S^E` of the last call as index triples into its arrays, oriented away from the
+ * stroma, as `epi_tissue_surface`; `len = 0` asks for the length (3 per triangle).
+ */
+epi_status epi_field_surface(const epi_field *f, uint32_t *triangles, size_t len, size_t *needed);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -40,7 +40,7 @@ pub struct HostNodes<'a> {
     pub ids: &'a [u64],
 }
 
-/// What one successful call did (`epi_field_report` in the C ABI).
+/// What one successful `epi_field_compute` did (read with `epi_field_last_call`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct CallReport {

@@ -5,6 +5,12 @@
 //
 //   epi::Tissue t = epi::Tissue::lattice(8, 10, 2, 1);
 //   std::vector<double> xyz = t.positions();   // 3 * t.size() doubles, node-major
+//
+// epi::Field is the host-owned mode: a framework that owns its nodes passes them each step and gets the
+// model forces back (cpp_tests/test_chaste_driver.cpp shows it inside a Chaste-style force class).
+//
+//   epi::Field f(box_x, box_y);
+//   f.compute(n, xyz, kinds, ids, forces);     // host's arrays, host's stable ids, any order
 #pragma once
 
 #include <array>
@@ -213,6 +219,83 @@ class Tissue {
   }
   epi_tissue* t_ = nullptr;
   std::vector<std::unique_ptr<Force>> forces_;  // kept alive as long as the handle that calls them
+};
+
+/// The host-owned mode: an epi_field handle (RAII, move-only). The host owns the nodes, their ids and the
+/// time stepping; each compute() passes the current nodes and returns the model forces in the host's
+/// order. Connectivity is carried between calls by id: new ids are inserted, missing ids removed.
+class Field {
+ public:
+  /// A field with these parameters in the periodic box [0, box_x) x [0, box_y), no nodes yet.
+  Field(double box_x, double box_y, const Params& params = Params()) {
+    check(epi_field_new(params.raw(), box_x, box_y, &f_));
+  }
+  Field(const Field&) = delete;
+  Field& operator=(const Field&) = delete;
+  Field(Field&& o) noexcept : f_(std::exchange(o.f_, nullptr)) {}
+  Field& operator=(Field&& o) noexcept {
+    if (this != &o) {
+      epi_field_free(f_);
+      f_ = std::exchange(o.f_, nullptr);
+    }
+    return *this;
+  }
+  ~Field() { epi_field_free(f_); }
+
+  /// The forces on n nodes into fxyz (3n doubles), without allocating: the per-step call of a driver.
+  void compute(size_t n, const double* xyz, const int32_t* kinds, const uint64_t* ids, double* fxyz) {
+    check(epi_field_compute(f_, n, xyz, kinds, ids, fxyz, 3 * n));
+  }
+  /// The same with vectors (xyz: 3n doubles, kinds and ids: n values); returns 3n doubles.
+  std::vector<double> compute(const std::vector<double>& xyz, const std::vector<int32_t>& kinds,
+                              const std::vector<uint64_t>& ids) {
+    if (xyz.size() != 3 * ids.size() || kinds.size() != ids.size())
+      throw Error(EPI_ERR_INVALID_ARGUMENT, "epi::Field::compute: " + std::to_string(xyz.size()) + " doubles and " +
+                                                std::to_string(kinds.size()) + " kinds for " +
+                                                std::to_string(ids.size()) + " ids");
+    std::vector<double> f(xyz.size());
+    compute(ids.size(), xyz.data(), kinds.data(), ids.data(), f.data());
+    return f;
+  }
+
+  /// Nodes of the last successful compute (0 before the first).
+  size_t size() const noexcept { return epi_field_len(f_); }
+  /// What the last compute did (inserted, removed, rebuilt, flips, ...).
+  epi_field_report last_call() const {
+    epi_field_report r{};
+    check(epi_field_last_call(f_, &r));
+    return r;
+  }
+  /// {U_s, U_b} of the last compute.
+  std::array<double, 2> energy() const {
+    std::array<double, 2> e{};
+    check(epi_field_energy(f_, &e[0], &e[1]));
+    return e;
+  }
+  /// G_j and A_j of the last compute's nodes, in its order.
+  std::pair<std::vector<double>, std::vector<double>> curvature() const {
+    std::vector<double> g(size()), a(size());
+    check(epi_field_curvature(f_, g.data(), a.data(), size()));
+    return {g, a};
+  }
+  /// Edges (index pairs into the last compute's arrays), their periodic shifts, and the triangles of S^E.
+  std::vector<uint32_t> edges() const { return sized<uint32_t>(epi_field_edges); }
+  std::vector<int32_t> edge_shifts() const { return sized<int32_t>(epi_field_edge_shifts); }
+  std::vector<uint32_t> surface() const { return sized<uint32_t>(epi_field_surface); }
+
+  /// The raw handle, still owned by this object.
+  epi_field* get() const noexcept { return f_; }
+
+ private:
+  template <class T, class F>
+  std::vector<T> sized(F f) const {
+    size_t n = 0;
+    check(f(f_, nullptr, 0, &n));
+    std::vector<T> v(n);
+    if (n > 0) check(f(f_, v.data(), v.size(), &n));
+    return v;
+  }
+  epi_field* f_ = nullptr;
 };
 
 }  // namespace epi

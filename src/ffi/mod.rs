@@ -6,7 +6,8 @@
 //! place with `unsafe` code.
 //!
 //! Ownership: `epi_tissue` is a `Box<Tissue>` handed out by `epi_tissue_new*` and taken back by
-//! `epi_tissue_free`; every other call borrows it.
+//! `epi_tissue_free`; `epi_field` (the host-owned mode) is a `Box<ForceField>` handed out by
+//! `epi_field_new` and taken back by `epi_field_free`; every other call borrows them.
 #![allow(non_camel_case_types, clippy::missing_safety_doc)]
 
 use std::cell::RefCell;
@@ -16,6 +17,7 @@ use std::sync::OnceLock;
 
 use crate::error::{Error, Result};
 use crate::geometry::{PeriodicBox, Vec3};
+use crate::host::{CallReport, ForceField, HostNodes};
 use crate::integrate::EventCounts;
 use crate::lifecycle::Proliferation;
 use crate::model::{Model, StepOptions};
@@ -82,6 +84,13 @@ pub type epi_force_fn = Option<
 /// `epi_tissue_free`. One tissue must not be used from two threads at once; different tissues may.
 pub struct epi_tissue {
     inner: Model,
+}
+
+/// Opaque handle to a host-owned force field (`src/host.rs`): the host keeps its nodes and its time
+/// stepping and asks for the model forces once per step with `epi_field_compute`. Create with
+/// `epi_field_new`, release with `epi_field_free`. One field must not be used from two threads at once.
+pub struct epi_field {
+    inner: ForceField,
 }
 
 thread_local! {
@@ -155,6 +164,14 @@ unsafe fn tissue_ref<'a>(t: *const epi_tissue) -> Result<&'a Tissue> {
 
 unsafe fn model_mut<'a>(t: *mut epi_tissue) -> Result<&'a mut Model> {
     t.as_mut().map(|h| &mut h.inner).ok_or(Error::Null("t"))
+}
+
+unsafe fn field_ref<'a>(f: *const epi_field) -> Result<&'a ForceField> {
+    f.as_ref().map(|h| &h.inner).ok_or(Error::Null("f"))
+}
+
+unsafe fn field_mut<'a>(f: *mut epi_field) -> Result<&'a mut ForceField> {
+    f.as_mut().map(|h| &mut h.inner).ok_or(Error::Null("f"))
 }
 
 unsafe fn in_slice<'a, T>(p: *const T, len: usize, arg: &'static str) -> Result<&'a [T]> {
@@ -975,5 +992,218 @@ pub unsafe extern "C" fn epi_tissue_events(
         let m = model_ref(t)?;
         *out_ref(out, "out")? = m.events();
         Ok(())
+    })
+}
+
+// ---- host-owned mode ----------------------------------------------------------------------------------
+
+/// Creates a host-owned force field with `params` (NULL means defaults) in the periodic box
+/// `[0, box_x) x [0, box_y)` (z free), holding no nodes until the first `epi_field_compute`. The field reads
+/// the force parameters (`k`, `p_same`, `p_diff`, `cutoff`, `k_ghost`, `rest_length`, `alpha`, `beta`,
+/// `z_gap`); `nu`, `dt` and the turnover parameters are the host's business.
+#[no_mangle]
+pub unsafe extern "C" fn epi_field_new(
+    params: *const Params,
+    box_x: f64,
+    box_y: f64,
+    out: *mut *mut epi_field,
+) -> epi_status {
+    boundary("epi_field_new", || {
+        let out = out_ref(out, "out")?;
+        let params = params_or_default(params)?;
+        let f = ForceField::new(params, box_x, box_y)?;
+        *out = Box::into_raw(Box::new(epi_field { inner: f }));
+        Ok(())
+    })
+}
+
+/// Releases a field. NULL is a no-op.
+#[no_mangle]
+pub unsafe extern "C" fn epi_field_free(f: *mut epi_field) {
+    if !f.is_null() {
+        guard("epi_field_free", (), || drop(Box::from_raw(f)));
+    }
+}
+
+/// The model forces on the host's current nodes: `n` nodes with positions `xyz` (3n finite doubles, any
+/// frame: wrapped into the box or not), `kinds` (n of EPI_GHOST, EPI_STROMAL, EPI_EPITHELIAL) and the
+/// host's own stable `ids` (n distinct values, any order). Writes into `fxyz` (len >= 3n), in the host's
+/// order, `-grad(U_s + U_b)` on cells and the ghost springs on ghosts.
+///
+/// The connectivity is kept from call to call by id: the ids of the previous call (in any order) are a
+/// move, maintained by flips; ids never seen are inserted, ids missing are removed, ids whose kind changed
+/// are re-inserted (today each of these rebuilds the connectivity; `epi_field_last_call` says what
+/// happened). Between calls a node must move less than half a box length (its displacement is taken as
+/// the minimum image). All rest lengths are `rest_length`. On failure (duplicate ids, wrong lengths,
+/// non-finite values, unknown kinds, `EPI_ERR_GEOMETRY` for nodes with no valid connectivity) nothing
+/// changes: neither the field nor `fxyz`.
+#[no_mangle]
+pub unsafe extern "C" fn epi_field_compute(
+    f: *mut epi_field,
+    n: usize,
+    xyz: *const f64,
+    kinds: *const i32,
+    ids: *const u64,
+    fxyz: *mut f64,
+    len: usize,
+) -> epi_status {
+    boundary("epi_field_compute", || {
+        let field = field_mut(f)?;
+        if n == 0 {
+            return Err(Error::invalid("`n` = 0: the field needs at least one node"));
+        }
+        let n3 = n
+            .checked_mul(3)
+            .ok_or_else(|| Error::invalid(format!("`n` = {n} is too large")))?;
+        let xyz = in_slice(xyz, n3, "xyz")?;
+        let kinds = in_slice(kinds, n, "kinds")?;
+        let ids = in_slice(ids, n, "ids")?;
+        let out = out_slice(fxyz, len, n3, "fxyz")?;
+        let kinds = kinds
+            .iter()
+            .enumerate()
+            .map(|(i, &k)| Kind::from_code(k, "kinds", i))
+            .collect::<Result<Vec<_>>>()?;
+        let pos = as_vec3(xyz);
+        let mut forces = vec![[0.0; 3]; n];
+        field.compute(
+            HostNodes {
+                pos: &pos,
+                kinds: &kinds,
+                ids,
+            },
+            &mut forces,
+        )?;
+        out.copy_from_slice(forces.as_flattened());
+        Ok(())
+    })
+}
+
+/// Nodes of the last successful `epi_field_compute` (0 before the first, and for NULL).
+#[no_mangle]
+pub unsafe extern "C" fn epi_field_len(f: *const epi_field) -> usize {
+    guard("epi_field_len", 0, || {
+        f.as_ref().map_or(0, |h| h.inner.len())
+    })
+}
+
+/// What the last successful `epi_field_compute` did: calls so far, nodes, ids inserted, removed and
+/// re-kinded, whether the connectivity was made anew, flips of the repair (all 0 before the first call).
+#[no_mangle]
+pub unsafe extern "C" fn epi_field_last_call(
+    f: *const epi_field,
+    out: *mut CallReport,
+) -> epi_status {
+    boundary("epi_field_last_call", || {
+        let field = field_ref(f)?;
+        *out_ref(out, "out")? = field.report();
+        Ok(())
+    })
+}
+
+/// `U_s` and `U_b` at the nodes of the last successful `epi_field_compute`. Either pointer may be NULL.
+#[no_mangle]
+pub unsafe extern "C" fn epi_field_energy(
+    f: *const epi_field,
+    spring: *mut f64,
+    bending: *mut f64,
+) -> epi_status {
+    boundary("epi_field_energy", || {
+        let e = field_ref(f)?.energies()?;
+        if let Some(s) = spring.as_mut() {
+            *s = e.spring;
+        }
+        if let Some(b) = bending.as_mut() {
+            *b = e.bending;
+        }
+        Ok(())
+    })
+}
+
+/// `G_i` and `A_i` of the last call's nodes, in its order (0 off `S^E`); `len` >= n for each buffer.
+#[no_mangle]
+pub unsafe extern "C" fn epi_field_curvature(
+    f: *const epi_field,
+    g: *mut f64,
+    area: *mut f64,
+    len: usize,
+) -> epi_status {
+    boundary("epi_field_curvature", || {
+        let field = field_ref(f)?;
+        let n = field.len();
+        let (mut gv, mut av) = (vec![0.0; n], vec![0.0; n]);
+        field.curvature(&mut gv, &mut av)?;
+        out_slice(g, len, n, "g")?.copy_from_slice(&gv);
+        out_slice(area, len, n, "area")?.copy_from_slice(&av);
+        Ok(())
+    })
+}
+
+/// The edges of the last call as index pairs into its arrays (first < second, sorted), as
+/// `epi_tissue_edges`; `len = 0` asks for the length (2 per edge).
+#[no_mangle]
+pub unsafe extern "C" fn epi_field_edges(
+    f: *const epi_field,
+    pairs: *mut u32,
+    len: usize,
+    needed: *mut usize,
+) -> epi_status {
+    boundary("epi_field_edges", || {
+        let e = field_ref(f)?.edges()?;
+        write_with_needed(
+            e.iter()
+                .flat_map(|e| [e.i, e.j])
+                .collect::<Vec<_>>()
+                .into_iter(),
+            pairs,
+            len,
+            needed,
+            "pairs",
+        )
+    })
+}
+
+/// The periodic image shift of each edge's second node, in the order of `epi_field_edges`: edge `e` joins
+/// `r_i` to `r_j + (shifts[2e] box_x, shifts[2e + 1] box_y, 0)` in the frame of the last call's `xyz`.
+#[no_mangle]
+pub unsafe extern "C" fn epi_field_edge_shifts(
+    f: *const epi_field,
+    shifts: *mut i32,
+    len: usize,
+    needed: *mut usize,
+) -> epi_status {
+    boundary("epi_field_edge_shifts", || {
+        let e = field_ref(f)?.edges()?;
+        write_with_needed(
+            e.iter()
+                .flat_map(|e| e.shift)
+                .collect::<Vec<_>>()
+                .into_iter(),
+            shifts,
+            len,
+            needed,
+            "shifts",
+        )
+    })
+}
+
+/// The triangles of `S^E` of the last call as index triples into its arrays, oriented away from the
+/// stroma, as `epi_tissue_surface`; `len = 0` asks for the length (3 per triangle).
+#[no_mangle]
+pub unsafe extern "C" fn epi_field_surface(
+    f: *const epi_field,
+    triangles: *mut u32,
+    len: usize,
+    needed: *mut usize,
+) -> epi_status {
+    boundary("epi_field_surface", || {
+        let s = field_ref(f)?.surface()?;
+        write_with_needed(
+            s.iter().flatten().copied().collect::<Vec<_>>().into_iter(),
+            triangles,
+            len,
+            needed,
+            "triangles",
+        )
     })
 }
