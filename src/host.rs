@@ -282,13 +282,10 @@ impl ForceField {
         let old_pos = s.tissue.positions().to_vec();
         let result = (|| -> Result<(Option<Connectivity>, UpdateOutcome, Energies)> {
             s.tissue.set_positions(&pos)?;
-            let (candidate, outcome) = if s.conn.is_delaunay(&pos) {
-                (None, UpdateOutcome::Kept)
-            } else {
-                let mut c = s.conn.clone();
-                let o = c.refresh(&pos, s.tissue.kinds())?;
-                (Some(c), o)
-            };
+            // Refreshed on a copy, so that a failure of the forces can still leave the field as it was.
+            let mut c = s.conn.clone();
+            let outcome = c.refresh(&pos, s.tissue.kinds())?;
+            let candidate = (outcome != UpdateOutcome::Kept).then_some(c);
             let mut f = std::mem::take(&mut self.force_buf);
             f.resize(n, [0.0; 3]);
             let conn = candidate.as_ref().unwrap_or(&s.conn);

@@ -2,8 +2,10 @@
 //! step, and one relaxation realisation, through the public engine API.
 //!
 //! ```text
-//! cargo run --release -j1 --bin epi-bench [-- --quick]
+//! cargo run --release -j1 --bin epi-bench [-- [--quick] [--only SECTION]]
 //! ```
+//! `--only` runs one section: `forces`, `triangulation`, `step`, `host` (the host-owned mode against
+//! `Model::step`) or `relaxation`.
 //! Default run: under about 3 minutes on one core; `--quick` is a 20 s smoke run (fewer repetitions and
 //! steps, a shorter relaxation, 10^4 instead of 10^5 nodes for the sheet and the random points). Times are medians of repeated runs unless a line says otherwise.
 
@@ -14,15 +16,19 @@ use epithelium::connectivity::Connectivity;
 use epithelium::delaunay::{Options, PeriodicDelaunay, UpdateOutcome};
 use epithelium::forces::bending::bending_forces;
 use epithelium::forces::spring::spring_forces;
+use epithelium::host::{ForceField, HostNodes};
 use epithelium::mechanics::{bending_params, spring_params};
 use epithelium::scene::file::Scene;
 use epithelium::scene::lattice::lattice_nodes;
 use epithelium::scene::run::run_realisation;
-use epithelium::{new_lattice, LatticeSize, Model, Params, PeriodicBox, Vec3};
+use epithelium::{new_lattice, Kind, LatticeSize, Model, Params, PeriodicBox, Vec3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-const USAGE: &str = "usage: epi-bench [--quick]";
+const USAGE: &str = "usage: epi-bench [--quick] [--only forces|triangulation|step|host|relaxation]";
+
+/// The sections, in the order of a full run.
+const SECTIONS: [&str; 5] = ["forces", "triangulation", "step", "host", "relaxation"];
 
 /// The relaxation scene shipped with the project (the paper's first experiment).
 const RELAXATION: &str = include_str!("../../scenes/relaxation.toml");
@@ -276,6 +282,148 @@ fn bench_step(b: &Budget) -> Result<(), String> {
     Ok(())
 }
 
+/// The host-owned mode on the migration lattice relaxing from a 0.1 perturbation: the host's forward Euler
+/// loop calls `ForceField::compute` once per step (its own wrap into the box), beside `Model::step(1)` on
+/// the same tissue, which follows the same trajectory bit for bit. Also: a second field fed the nodes in
+/// reversed order every call (the reorder by id), and calls that insert one node and remove another
+/// (a topology change: the connectivity is rebuilt today).
+fn bench_host(b: &Budget) -> Result<(), String> {
+    let s = size(12, 14, 3, 1);
+    let t = new_lattice(s, [0.1; 3], Params::default(), 1).map_err(|e| e.to_string())?;
+    let (bx, p) = (t.periodic_box(), *t.params());
+    let mut m = Model::new(t.clone()).map_err(|e| e.to_string())?;
+    let n = m.len();
+    let err = |e: epithelium::Error| e.to_string();
+    let mut field = ForceField::new(p, bx.lx, bx.ly).map_err(err)?;
+    let mut reversed = ForceField::new(p, bx.lx, bx.ly).map_err(err)?;
+    let (kinds, ids) = (t.kinds().to_vec(), t.ids().to_vec());
+    let (rkinds, rids): (Vec<Kind>, Vec<u64>) = (
+        kinds.iter().rev().copied().collect(),
+        ids.iter().rev().copied().collect(),
+    );
+    let mut pos = t.positions().to_vec();
+    let mut f = vec![[0.0; 3]; n];
+    let mut fr = vec![[0.0; 3]; n];
+    let h = p.dt / p.nu;
+    // The first calls build the connectivity; they are not part of the per-step figures.
+    let nodes = |pos: &'_ [Vec3]| -> (Vec<Vec3>, Vec<Vec3>) {
+        (pos.to_vec(), pos.iter().rev().copied().collect())
+    };
+    let (p0, r0) = nodes(&pos);
+    field
+        .compute(
+            HostNodes {
+                pos: &p0,
+                kinds: &kinds,
+                ids: &ids,
+            },
+            &mut f,
+        )
+        .map_err(err)?;
+    reversed
+        .compute(
+            HostNodes {
+                pos: &r0,
+                kinds: &rkinds,
+                ids: &rids,
+            },
+            &mut fr,
+        )
+        .map_err(err)?;
+    let (mut host, mut rev, mut step) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut flips, mut worst) = (0u64, 0.0f64);
+    for k in 0..b.steps {
+        if k > 0 {
+            let t0 = Instant::now();
+            field
+                .compute(
+                    HostNodes {
+                        pos: &pos,
+                        kinds: &kinds,
+                        ids: &ids,
+                    },
+                    &mut f,
+                )
+                .map_err(err)?;
+            host.push(t0.elapsed().as_secs_f64());
+            flips += field.report().flips;
+            let rp: Vec<Vec3> = pos.iter().rev().copied().collect();
+            let t0 = Instant::now();
+            reversed
+                .compute(
+                    HostNodes {
+                        pos: &rp,
+                        kinds: &rkinds,
+                        ids: &rids,
+                    },
+                    &mut fr,
+                )
+                .map_err(err)?;
+            rev.push(t0.elapsed().as_secs_f64());
+        }
+        // The host's forward Euler step with its wrap, as Model::step does it.
+        for (r, v) in pos.iter_mut().zip(&f) {
+            *r = bx
+                .wrap([r[0] + h * v[0], r[1] + h * v[1], r[2] + h * v[2]])
+                .0;
+        }
+        let t0 = Instant::now();
+        m.step(1).map_err(err)?;
+        step.push(t0.elapsed().as_secs_f64());
+        for (a, c) in pos.iter().zip(m.tissue().positions()) {
+            for d in 0..3 {
+                worst = worst.max((a[d] - c[d]).abs());
+            }
+        }
+    }
+    // Topology changes: remove one node and insert a new id at its place, alternately.
+    let mut topo = Vec::new();
+    let victim = n / 2;
+    for k in 0..b.steps.clamp(3, 10) {
+        let mut ids2 = ids.clone();
+        ids2[victim] = 1_000_000 + k as u64;
+        let mut ff = vec![[0.0; 3]; n];
+        let t0 = Instant::now();
+        field
+            .compute(
+                HostNodes {
+                    pos: &pos,
+                    kinds: &kinds,
+                    ids: &ids2,
+                },
+                &mut ff,
+            )
+            .map_err(err)?;
+        topo.push(t0.elapsed().as_secs_f64());
+        let r = field.report();
+        if (r.inserted, r.removed, r.rebuilt) != (1, 1, 1) {
+            return Err(format!("host mode: a topology change reported {r:?}"));
+        }
+    }
+    println!(
+        "host mode {} perturbed 0.1, no turnover: {n} nodes, {} steps; the host's Euler loop vs \
+         Model::step(1): max |r_host - r_model| = {worst:.1e}, {flips} flips",
+        fmt_size(&s),
+        b.steps
+    );
+    for (what, x) in [
+        ("ForceField::compute", &mut host),
+        ("  same, order reversed", &mut rev),
+        ("Model::step(1)", &mut step),
+        ("compute, 1 in 1 out", &mut topo),
+    ] {
+        let med = quantile(x, 0.5);
+        let p90 = quantile(x, 0.9);
+        println!(
+            "  {what:<24} median {:>10}  p90 {:>10}  ({} calls)",
+            us(med),
+            us(p90),
+            x.len()
+        );
+    }
+    Ok(())
+}
+
 /// One realisation of the relaxation scene (`scenes/relaxation.toml`: [8,10,2,1], perturbation 0.25),
 /// sampled as the run command samples it, no frames.
 fn bench_relaxation(b: &Budget) -> Result<(), String> {
@@ -305,18 +453,31 @@ fn bench_relaxation(b: &Budget) -> Result<(), String> {
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let quick = match args.as_slice() {
-        [] => false,
-        [a] if a == "--quick" => true,
-        [a] if a == "--help" || a == "-h" => {
-            println!("{USAGE}");
-            return ExitCode::SUCCESS;
+    let (mut quick, mut only) = (false, None);
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--quick" => quick = true,
+            "--only" => match it.next() {
+                Some(sct) if SECTIONS.contains(&sct.as_str()) => only = Some(sct.clone()),
+                other => {
+                    eprintln!(
+                        "epi-bench: `--only` needs one of {SECTIONS:?}, got {other:?}\n{USAGE}"
+                    );
+                    return ExitCode::from(2);
+                }
+            },
+            "--help" | "-h" => {
+                println!("{USAGE}");
+                return ExitCode::SUCCESS;
+            }
+            _ => {
+                eprintln!("epi-bench: unknown arguments {args:?}\n{USAGE}");
+                return ExitCode::from(2);
+            }
         }
-        _ => {
-            eprintln!("epi-bench: unknown arguments {args:?}\n{USAGE}");
-            return ExitCode::from(2);
-        }
-    };
+    }
+    let on = |sct: &str| only.as_deref().map_or(true, |o| o == sct);
     let b = if quick {
         Budget {
             target: 0.15,
@@ -348,23 +509,37 @@ fn main() -> ExitCode {
         })
         .unwrap_or_default();
     println!(
-        "epi-bench {}: {cores} cores available, {profile} build, {}{}{load}",
+        "epi-bench {}: {cores} cores available, {profile} build, {}{}{}{load}",
         env!("CARGO_PKG_VERSION"),
         utc_now(),
-        if quick { ", --quick" } else { "" }
+        if quick { ", --quick" } else { "" },
+        only.as_deref()
+            .map_or(String::new(), |o| format!(", --only {o}"))
     );
     let start = Instant::now();
     let run = || -> Result<(), String> {
-        bench_forces(size(12, 14, 3, 1), &b)?;
-        // A flat sheet of 10^5 nodes (10^4 in the smoke run).
-        if b.large {
-            bench_forces(size(100, 200, 3, 1), &b)?;
-        } else {
-            bench_forces(size(50, 40, 3, 1), &b)?;
+        if on("forces") {
+            bench_forces(size(12, 14, 3, 1), &b)?;
+            // A flat sheet of 10^5 nodes (10^4 in the smoke run).
+            if b.large {
+                bench_forces(size(100, 200, 3, 1), &b)?;
+            } else {
+                bench_forces(size(50, 40, 3, 1), &b)?;
+            }
         }
-        bench_triangulation(&b)?;
-        bench_step(&b)?;
-        bench_relaxation(&b)
+        if on("triangulation") {
+            bench_triangulation(&b)?;
+        }
+        if on("step") {
+            bench_step(&b)?;
+        }
+        if on("host") {
+            bench_host(&b)?;
+        }
+        if on("relaxation") {
+            bench_relaxation(&b)?;
+        }
+        Ok(())
     };
     match run() {
         Ok(()) => {
