@@ -264,6 +264,10 @@ typedef struct {
    * 2-3 / 3-2 flips that repaired the connectivity after a pure move (0 when it was kept or rebuilt).
    */
   uint64_t flips;
+  /**
+   * Zero: room for later fields without changing the struct's size.
+   */
+  uint64_t reserved[8];
 } epi_field_report;
 
 /**

@@ -59,6 +59,8 @@ pub struct CallReport {
     pub rebuilt: u64,
     /// 2-3 / 3-2 flips that repaired the connectivity after a pure move (0 when it was kept or rebuilt).
     pub flips: u64,
+    /// Zero: room for later fields without changing the struct's size.
+    pub reserved: [u64; 8],
 }
 
 /// The field's nodes in its own order, their connectivity and where each host index of the last call went.
@@ -321,6 +323,7 @@ impl ForceField {
                     kind_changes: 0,
                     rebuilt,
                     flips,
+                    reserved: [0; 8],
                 })
             }
             Err(e) => {
@@ -413,6 +416,7 @@ impl ForceField {
             kind_changes,
             rebuilt: 1,
             flips: 0,
+            reserved: [0; 8],
         })
     }
 
