@@ -238,7 +238,12 @@ TEST(field_refuses_bad_input_and_changes_nothing) {
           3 * n);
   refused(EPI_ERR_NULL, "`ids`", xyz.data(), kinds.data(), nullptr, 3 * n);
   refused(EPI_ERR_BUFFER_TOO_SMALL, std::to_string(3 * n).c_str(), xyz.data(), kinds.data(), ids.data(), 3 * n - 1);
+  refused(EPI_ERR_NULL, "`xyz`", nullptr, kinds.data(), ids.data(), 3 * n);
+  refused(EPI_ERR_NULL, "`kinds`", xyz.data(), nullptr, ids.data(), 3 * n);
+  CHECK_EQ(epi_field_compute(field.get(), n, xyz.data(), kinds.data(), ids.data(), nullptr, 3 * n), EPI_ERR_NULL);
+  CHECK_CONTAINS(epi_last_error(), "`fxyz`");
   CHECK_EQ(epi_field_compute(nullptr, n, xyz.data(), kinds.data(), ids.data(), out.data(), 3 * n), EPI_ERR_NULL);
+  CHECK_CONTAINS(epi_last_error(), "`f`");
   CHECK_EQ(epi_field_compute(field.get(), 0, xyz.data(), kinds.data(), ids.data(), out.data(), 0),
            EPI_ERR_INVALID_ARGUMENT);
   CHECK_CONTAINS(epi_last_error(), "`n` = 0");
@@ -260,6 +265,25 @@ TEST(field_refuses_bad_input_and_changes_nothing) {
   CHECK(field.surface() == twin.surface());
   CHECK(field.curvature() == twin.curvature());
   CHECK(field.edge_shifts() == twin.edge_shifts());
+  // Queries: short buffers are refused with the needed length, len = 0 asks for it.
+  std::vector<double> g(n - 1), a(n - 1);
+  CHECK_EQ(epi_field_curvature(field.get(), g.data(), a.data(), n - 1), EPI_ERR_BUFFER_TOO_SMALL);
+  CHECK_CONTAINS(epi_last_error(), std::to_string(n) + " elements needed");
+  size_t needed = 0;
+  CHECK_EQ(epi_field_edges(field.get(), nullptr, 0, &needed), EPI_OK);
+  CHECK_EQ(needed, field.edges().size());
+  CHECK(needed > 0 && needed % 2 == 0);
+  std::vector<uint32_t> few(2);
+  CHECK_EQ(epi_field_surface(field.get(), few.data(), few.size(), &needed), EPI_ERR_BUFFER_TOO_SMALL);
+  CHECK_EQ(needed, field.surface().size());
+  CHECK_EQ(epi_field_len(nullptr), (size_t)0);
+  epi_field_report rep{};
+  CHECK_EQ(epi_field_last_call(nullptr, &rep), EPI_ERR_NULL);
+  epi_field* none = nullptr;
+  CHECK_EQ(epi_field_new(nullptr, -1.0, 2.0, &none), EPI_ERR_INVALID_ARGUMENT);
+  CHECK_CONTAINS(epi_last_error(), "`box_x` = -1");
+  CHECK(none == nullptr);
+  epi_field_free(nullptr);  // a no-op
   // The wrapper refuses mismatched vectors before calling the library.
   bool threw = false;
   try {

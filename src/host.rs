@@ -182,6 +182,13 @@ impl ForceField {
             )));
         }
         check_positions(nodes.pos, &self.bbox, "xyz", false)?;
+        if self
+            .state
+            .as_ref()
+            .is_some_and(|s| nodes.ids == &s.host_ids[..])
+        {
+            return Ok(()); // the ids of the last call, in its order: distinct already
+        }
         let mut seen: HashMap<u64, usize> = HashMap::with_capacity(n);
         for (h, &id) in nodes.ids.iter().enumerate() {
             if let Some(first) = seen.insert(id, h) {
