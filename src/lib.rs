@@ -7,7 +7,8 @@
 //! and `include/epithelium.h` for the C ABI.
 //!
 //! Modules own one concern each: `geometry` the periodic box, `params` the model parameters, `tissue` the
-//! node arrays, `scene` configured tissues, `io` output files, `ffi` the C ABI (the only `unsafe` code).
+//! node arrays, `scene` configured tissues, `io` output files, `host` the host-owned mode (forces on nodes a
+//! framework owns), `ffi` the C ABI (the only `unsafe` code).
 
 pub mod connectivity;
 pub mod delaunay;
