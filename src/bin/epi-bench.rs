@@ -400,6 +400,14 @@ fn bench_host(b: &Budget) -> Result<(), String> {
             return Err(format!("host mode: a topology change reported {r:?}"));
         }
     }
+    // What the host mode adds to a move: the copy of the connectivity that the refresh works on.
+    let mut clone = Vec::new();
+    for _ in 0..b.steps.min(50) {
+        let t0 = Instant::now();
+        let c = m.connectivity().clone();
+        clone.push(t0.elapsed().as_secs_f64());
+        std::hint::black_box(&c);
+    }
     println!(
         "host mode {} perturbed 0.1, no turnover: {n} nodes, {} steps; the host's Euler loop vs \
          Model::step(1): max |r_host - r_model| = {worst:.1e}, {flips} flips",
@@ -411,6 +419,7 @@ fn bench_host(b: &Budget) -> Result<(), String> {
         ("  same, order reversed", &mut rev),
         ("Model::step(1)", &mut step),
         ("compute, 1 in 1 out", &mut topo),
+        ("Connectivity clone", &mut clone),
     ] {
         let med = quantile(x, 0.5);
         let p90 = quantile(x, 0.9);
