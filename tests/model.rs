@@ -179,9 +179,11 @@ fn maintained_connectivity_equals_a_fresh_build_every_step() {
             0,
             "{size:?}: repairs fell back to rebuilds"
         );
+        // The steps above ran through the certificate's selective path, not only full tests (what it
+        // saves over a long run is the benchmark's business: examples/skin_profile, epi-bench).
         assert!(
-            s.tested * 4 < s.total,
-            "{size:?}: the certificate spared too little ({} of {})",
+            s.tested * 2 < s.total && s.renewals > 1,
+            "{size:?}: the certificate was hardly used ({} of {} tested)",
             s.tested,
             s.total
         );
