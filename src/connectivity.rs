@@ -178,6 +178,88 @@ impl Connectivity {
         Ok(outcome)
     }
 
+    /// Follows the tissue's divisions and removals without rebuilding: each parent `parents[k]` (an old
+    /// index) was replaced by daughter a at its index and daughter b appended (the `k`-th appended
+    /// node), then the nodes with `removed[e]` (over the old indices followed by the appended ones) were
+    /// dropped, keeping the order. `pos` and `kinds` are the tissue's new arrays.
+    ///
+    /// In the triangulation: the parents and the dead are removed (their stars retriangulated), the
+    /// daughters inserted (Bowyer–Watson), the indices compacted; every node keeps the position it had
+    /// at the last refresh except the daughters, so the next [`Connectivity::refresh`] brings the moves
+    /// (it tests everything once: the certificate is dropped). The result is the Delaunay triangulation,
+    /// as a rebuild would give it with the same z period. On error (a change the incremental operations
+    /// refuse) the connectivity is left unusable and the caller must rebuild it.
+    pub fn follow_events(
+        &mut self,
+        parents: &[usize],
+        removed: &[bool],
+        pos: &[Vec3],
+        kinds: &[Kind],
+    ) -> std::result::Result<(), crate::delaunay::Refused> {
+        use crate::delaunay::Refused;
+        let n_old = self.wrap_shift.len();
+        let n_ext = n_old + parents.len();
+        if removed.len() != n_ext || self.tri.num_nodes() != n_old {
+            return Err(Refused("event arrays of the wrong length"));
+        }
+        let mut new_index = vec![usize::MAX; n_ext];
+        let mut next = 0;
+        for (e, &r) in removed.iter().enumerate() {
+            if !r {
+                new_index[e] = next;
+                next += 1;
+            }
+        }
+        if next != pos.len() || next != kinds.len() {
+            return Err(Refused("event arrays of the wrong length"));
+        }
+        let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
+        // Every extended node's wrap shift: a daughter takes its parent's.
+        let mut ws: Vec<Shift> = self.wrap_shift.clone();
+        ws.extend(parents.iter().map(|&p| self.wrap_shift[p]));
+        let tri_pos = |e: usize| -> Vec3 {
+            let p = pos[new_index[e]];
+            [
+                p[0] - ws[e][0] as f64 * lx,
+                p[1] - ws[e][1] as f64 * ly,
+                p[2],
+            ]
+        };
+        for &p in parents {
+            if removed[p] {
+                return Err(Refused("a parent is also removed"));
+            }
+            self.tri.remove_node(p as u32)?;
+        }
+        for (e, &r) in removed.iter().enumerate().take(n_old) {
+            if r {
+                self.tri.remove_node(e as u32)?;
+            }
+        }
+        for &p in parents {
+            self.tri.insert_node(p as u32, tri_pos(p))?;
+        }
+        for k in 0..parents.len() {
+            let e = n_old + k;
+            if removed[e] {
+                return Err(Refused("a new daughter is removed"));
+            }
+            self.tri.insert_node(e as u32, tri_pos(e))?;
+        }
+        let keep: Vec<bool> = removed.iter().map(|r| !r).collect();
+        self.tri.compact_nodes(&keep)?;
+        self.wrap_shift = ws
+            .iter()
+            .zip(&keep)
+            .filter_map(|(s, &k)| k.then_some(*s))
+            .collect();
+        self.cert = None;
+        self.tri_edges = self.tri.periodic_edges();
+        self.tri_surface = epithelial_surface(&self.tri, kinds);
+        self.reframe();
+        Ok(())
+    }
+
     /// A new certificate with the triangulation's own positions as reference.
     fn renew_certificate(&mut self) {
         self.cert = Some(self.tri.certificate(self.tri.positions().to_vec()));

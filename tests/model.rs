@@ -190,3 +190,79 @@ fn maintained_connectivity_equals_a_fresh_build_every_step() {
         eprintln!("{size:?}: {repaired} repaired steps, checks {s:?}");
     }
 }
+
+/// Divisions and removals followed incrementally (parents and the dead removed, daughters inserted, no
+/// rebuild) give, at every step of a renewing tissue, the connectivity a fresh build of the refreshed
+/// positions gives.
+#[test]
+fn connectivity_after_divisions_and_deaths_equals_a_fresh_build() {
+    use epithelium::connectivity::Connectivity;
+    use epithelium::scene::file::Scene;
+    use epithelium::scene::run::build_model;
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/renewing.toml"))
+            .unwrap();
+    let scene = Scene::parse(&text, "scenes/renewing.toml").unwrap();
+    let v = scene.variants.iter().find(|v| v.name == "base").unwrap();
+    let mut m = build_model(&scene, v, 7).unwrap();
+    let (mut event_steps, mut steps) = (0, 0);
+    let done = |m: &epithelium::Model| {
+        let e = m.events();
+        e.divisions >= 6 && e.apoptotic_removals + e.anoikis_removals >= 3
+    };
+    while !done(&m) && steps < 5000 {
+        let before = m.events();
+        let start_ids = m.tissue().ids().to_vec();
+        m.step(1).unwrap();
+        steps += 1;
+        let after = m.events();
+        if after.divisions == before.divisions
+            && after.apoptotic_removals == before.apoptotic_removals
+            && after.anoikis_removals == before.anoikis_removals
+        {
+            continue;
+        }
+        event_steps += 1;
+        assert_eq!(
+            after.rebuilds, 0,
+            "step {steps}: the change was rebuilt, not followed"
+        );
+        assert_ne!(
+            start_ids,
+            m.tissue().ids(),
+            "step {steps}: the node set changed"
+        );
+        // The step refreshed the followed connectivity for the positions after its events, then moved
+        // the nodes; one more refresh (on a copy) brings it to the current positions, where it must be
+        // what a fresh build gives.
+        let t = m.tissue();
+        let mut c = m.connectivity().clone();
+        c.refresh(t.positions(), t.kinds()).unwrap();
+        let fresh = Connectivity::build_with_period(
+            t.positions(),
+            t.kinds(),
+            t.periodic_box(),
+            t.params().z_gap,
+            Some(c.triangulation().lz()),
+        )
+        .unwrap();
+        assert!(
+            fresh.edges() == c.edges(),
+            "step {steps}: edges differ from a fresh build"
+        );
+        assert_eq!(
+            fresh.surface().len(),
+            c.surface().len(),
+            "step {steps}: S^E"
+        );
+    }
+    assert!(
+        done(&m),
+        "not enough events in {steps} steps: {:?}",
+        m.events()
+    );
+    eprintln!(
+        "{event_steps} event steps in {steps} steps, all followed: {:?}",
+        m.events()
+    );
+}

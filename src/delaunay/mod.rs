@@ -38,6 +38,7 @@ pub mod certificate;
 pub mod expansion;
 mod fxhash;
 mod grid;
+mod incremental;
 pub mod predicates;
 mod repair;
 mod update;
@@ -48,6 +49,7 @@ mod tests;
 
 use crate::geometry::{PeriodicBox, PeriodicEdge, PeriodicTriangle, Vec3};
 pub use certificate::Certificate;
+pub use incremental::Refused;
 pub use predicates::Image;
 pub use repair::Repair;
 use std::fmt;

@@ -44,21 +44,8 @@ impl PeriodicDelaunay {
     ) -> Result<Repair, RebuildReason> {
         debug_assert_eq!(f.base.len(), self.n);
         debug_assert_eq!(ws.len(), self.n);
-        let n_t = self.tets.len();
-        let mut mesh = Mesh {
-            f,
-            ws: Some(ws),
-            tets: std::mem::take(&mut self.tets),
-            adj: std::mem::take(&mut self.adjacent),
-            alive: vec![true; n_t],
-            free: Vec::new(),
-            corrupt: false,
-            undo: Some(Undo {
-                len: n_t,
-                saved: Vec::new(),
-                stamp: vec![false; n_t],
-            }),
-        };
+        let mut mesh = self.open_mesh(f);
+        mesh.ws = Some(ws);
         let result = lawson(&mut mesh, seeds);
         let flips = match result {
             Ok(flips) => flips,
@@ -69,8 +56,28 @@ impl PeriodicDelaunay {
                 return Err(r);
             }
         };
+        let changed = self.finalize(mesh, &[]);
+        let (lx, ly) = (self.lx, self.ly);
+        for (i, p) in self.positions.iter_mut().enumerate() {
+            let b = f.base[i];
+            *p = [
+                b[0] - ws[i][0] as f64 * lx,
+                b[1] - ws[i][1] as f64 * ly,
+                b[2],
+            ];
+        }
+        Ok(Repair { flips, changed })
+    }
+}
+
+impl PeriodicDelaunay {
+    /// Commits a mesh whose changes were logged in its undo log: fills the dead slots from the end,
+    /// normalises the frames of the changed tetrahedra (translating the shifts that refer to them), and
+    /// patches the edge list around the nodes of the changed tetrahedra (and `extra_dirty`). Returns the
+    /// final indices of the tetrahedra that are new or moved.
+    pub(super) fn finalize(&mut self, mut mesh: Mesh<'_>, extra_dirty: &[u32]) -> Vec<u32> {
         let undo = mesh.undo.take().unwrap_or(Undo {
-            len: n_t,
+            len: mesh.tets.len(),
             saved: Vec::new(),
             stamp: Vec::new(),
         });
@@ -150,6 +157,9 @@ impl PeriodicDelaunay {
         }
         // Patch the edge list around the nodes whose tetrahedra changed.
         let mut dirty = vec![false; self.n];
+        for &x in extra_dirty {
+            dirty[x as usize] = true;
+        }
         for v in old_tets
             .iter()
             .chain(changed.iter().map(|&t| &mesh.tets[t as usize]))
@@ -183,16 +193,7 @@ impl PeriodicDelaunay {
         self.tets = mesh.tets;
         self.adjacent = mesh.adj;
         self.invalidate_neighbours();
-        let (lx, ly) = (self.lx, self.ly);
-        for (i, p) in self.positions.iter_mut().enumerate() {
-            let b = f.base[i];
-            *p = [
-                b[0] - ws[i][0] as f64 * lx,
-                b[1] - ws[i][1] as f64 * ly,
-                b[2],
-            ];
-        }
-        Ok(Repair { flips, changed })
+        changed
     }
 }
 

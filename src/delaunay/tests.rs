@@ -1261,3 +1261,90 @@ fn certificate_tolerances_are_within_three_orders_of_the_true_margin() {
     assert!(found > 20);
     assert!(close * 10 >= found * 9, "{close} of {found}");
 }
+
+// ---------------------------------------------------------------------------------------------
+// Incremental insertion and removal.
+
+fn fresh_with_lz(pts: &[Vec3], b: PeriodicBox, gap: f64, lz: f64) -> PeriodicDelaunay {
+    PeriodicDelaunay::build_with(pts, b, &Options { gap, lz: Some(lz) }).unwrap()
+}
+
+/// Removing nodes one at a time (star replaced by the local Delaunay triangulation of its link) and
+/// inserting nodes (Bowyer–Watson cavity) give exactly the triangulation a fresh build of the new point
+/// set gives, with the same z period: on random points, and on the exactly degenerate lattice, where
+/// the tie-break decides (the index order is kept by the compaction, so the perturbation is the
+/// same).
+#[test]
+fn insert_and_remove_node_equal_a_fresh_build() {
+    let (rp, rb) = random_points(500, 21);
+    let (lp, lb, _) = lattice(8, 10, 2, 1);
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    for (pts, b) in [(rp, rb), (lp, lb)] {
+        let mut t = PeriodicDelaunay::build(&pts, b).unwrap();
+        let (gap, lz) = (t.gap(), t.lz());
+        let mut cur = pts.clone();
+        let mut ok = 0;
+        for round in 0..12 {
+            // Remove one node.
+            let v = rng.random_range(0..cur.len());
+            t.remove_node(v as u32)
+                .unwrap_or_else(|e| panic!("round {round}: remove {v}: {e:?}"));
+            let mut keep = vec![true; cur.len()];
+            keep[v] = false;
+            t.compact_nodes(&keep).unwrap();
+            cur.remove(v);
+            let fresh = fresh_with_lz(&cur, b, gap, lz);
+            assert_eq!(
+                t.edges(),
+                fresh.edges(),
+                "round {round}: after removing {v}"
+            );
+            assert_eq!(t.tetrahedra().len(), fresh.tetrahedra().len());
+            t.validate(&cur)
+                .unwrap_or_else(|e| panic!("round {round}: {e}"));
+            // Insert one node near an existing one (as a division does), appended.
+            let near = cur[rng.random_range(0..cur.len())];
+            let p = b
+                .wrap([
+                    near[0] + rng.random_range(-0.05..0.05),
+                    near[1] + rng.random_range(-0.05..0.05),
+                    near[2] + rng.random_range(-0.05..0.05),
+                ])
+                .0;
+            t.insert_node(cur.len() as u32, p)
+                .unwrap_or_else(|e| panic!("round {round}: insert: {e:?}"));
+            cur.push(p);
+            let fresh = fresh_with_lz(&cur, b, gap, lz);
+            assert_eq!(
+                t.edges(),
+                fresh.edges(),
+                "round {round}: after inserting at {p:?}"
+            );
+            t.validate(&cur)
+                .unwrap_or_else(|e| panic!("round {round}: {e}"));
+            ok += 1;
+        }
+        assert_eq!(ok, 12);
+    }
+}
+
+/// A removed node's index can take a new node (a division's first daughter takes its parent's index);
+/// the result equals a fresh build.
+#[test]
+fn reinsert_at_a_removed_index_equals_a_fresh_build() {
+    let (pts, b, _) = lattice(8, 10, 2, 1);
+    let mut t = PeriodicDelaunay::build(&pts, b).unwrap();
+    let (gap, lz) = (t.gap(), t.lz());
+    let mut cur = pts.clone();
+    for v in [5usize, 87, 170, 250] {
+        t.remove_node(v as u32).unwrap();
+        let p = b
+            .wrap([cur[v][0] + 0.04, cur[v][1] - 0.03, cur[v][2] + 0.02])
+            .0;
+        t.insert_node(v as u32, p).unwrap();
+        cur[v] = p;
+        let fresh = fresh_with_lz(&cur, b, gap, lz);
+        assert_eq!(t.edges(), fresh.edges(), "node {v}");
+        t.validate(&cur).unwrap();
+    }
+}

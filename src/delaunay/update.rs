@@ -359,7 +359,7 @@ impl Mesh<'_> {
 
     /// Saves slot `s` in the undo log the first time it is about to be written.
     #[inline]
-    fn save(&mut self, s: u32) {
+    pub(super) fn save(&mut self, s: u32) {
         let Some(u) = self.undo.as_mut() else {
             return;
         };

@@ -398,7 +398,8 @@ impl Model {
     }
 
     /// Applies a plan: onsets, divisions (daughter a at the parent's index, b appended), removals; then the
-    /// connectivity is marked for rebuild.
+    /// connectivity follows them incrementally (`Connectivity::follow_events`), or is marked for rebuild
+    /// when that is refused.
     fn apply_events(&mut self, plan: Plan) -> Result<()> {
         for &i in &plan.onsets {
             self.tissue.set_state(i, CellState::Apoptotic);
@@ -417,7 +418,22 @@ impl Model {
         }
         self.events.apoptotic_removals += plan.apoptotic_removals;
         self.events.anoikis_removals += plan.anoikis;
-        if !plan.divisions.is_empty() || remove.iter().any(|&r| r) {
+        if (!plan.divisions.is_empty() || remove.iter().any(|&r| r)) && !self.conn_stale {
+            // Incremental insertion and removal; a rebuild only if they refuse the change.
+            let parents: Vec<usize> = plan.divisions.iter().map(|d| d.0).collect();
+            if self
+                .conn
+                .follow_events(
+                    &parents,
+                    &remove,
+                    self.tissue.positions(),
+                    self.tissue.kinds(),
+                )
+                .is_err()
+            {
+                self.conn_stale = true;
+            }
+        } else if !plan.divisions.is_empty() || remove.iter().any(|&r| r) {
             self.conn_stale = true;
         }
         Ok(())
