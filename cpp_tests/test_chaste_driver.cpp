@@ -176,7 +176,7 @@ TEST(chaste_driver_division_and_death_insert_and_remove_by_cell_id) {
   epi_field_report rep = force->field().last_call();
   CHECK_EQ(rep.inserted, (uint64_t)1);
   CHECK_EQ(rep.removed, (uint64_t)1);
-  CHECK_EQ(rep.rebuilt, (uint64_t)1);
+  CHECK_EQ(rep.rebuilt, (uint64_t)0);  // followed incrementally: removal and insertion, no rebuild
   CHECK_EQ(rep.nodes, (uint64_t)pop.GetNumNodes());
   // The new node set gets the forces of a tissue built from scratch on the same nodes. (The host lists the
   // survivors in their old order and the daughter last, which is the field's own order: so bit for bit.)

@@ -256,8 +256,8 @@ typedef struct {
    */
   uint64_t kind_changes;
   /**
-   * 1 if this call made its connectivity anew (first call, inserted, removed or re-kinded nodes, or a
-   * move that flips could not repair), else 0.
+   * 1 if this call made its connectivity anew (the first call, a node-set change the incremental
+   * insertion and removal refused, or a move that flips could not repair), else 0.
    */
   uint64_t rebuilt;
   /**

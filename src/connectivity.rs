@@ -186,7 +186,7 @@ impl Connectivity {
     /// In the triangulation: the parents and the dead are removed (their stars retriangulated), the
     /// daughters inserted (Bowyer–Watson), the indices compacted; every node keeps the position it had
     /// at the last refresh except the daughters, so the next [`Connectivity::refresh`] brings the moves
-    /// (it tests everything once: the certificate is dropped). The result is the Delaunay triangulation,
+    /// (the certificate follows: the changed tetrahedra are recertified). The result is the Delaunay triangulation,
     /// as a rebuild would give it with the same z period. On error (a change the incremental operations
     /// refuse) the connectivity is left unusable and the caller must rebuild it.
     pub fn follow_events(
@@ -196,11 +196,41 @@ impl Connectivity {
         pos: &[Vec3],
         kinds: &[Kind],
     ) -> std::result::Result<(), crate::delaunay::Refused> {
+        let sources: Vec<Option<usize>> = parents.iter().map(|&p| Some(p)).collect();
+        self.follow(parents, &sources, removed, pos, kinds)
+    }
+
+    /// As [`Connectivity::follow_events`] for a node set changed by a host: the old nodes with
+    /// `removed[e]` dropped, `appended` new nodes added after the old ones, the order otherwise kept
+    /// (`removed` covers the old nodes and then the appended ones). `pos` and `kinds` are the new arrays.
+    pub fn follow_node_set(
+        &mut self,
+        removed: &[bool],
+        appended: usize,
+        pos: &[Vec3],
+        kinds: &[Kind],
+    ) -> std::result::Result<(), crate::delaunay::Refused> {
+        self.follow(&[], &vec![None; appended], removed, pos, kinds)
+    }
+
+    /// `parents` re-inserted at their own index, `sources.len()` nodes appended (each with the wrap
+    /// shift of its source node, or none), then `removed` dropped.
+    fn follow(
+        &mut self,
+        parents: &[usize],
+        sources: &[Option<usize>],
+        removed: &[bool],
+        pos: &[Vec3],
+        kinds: &[Kind],
+    ) -> std::result::Result<(), crate::delaunay::Refused> {
         use crate::delaunay::Refused;
         let n_old = self.wrap_shift.len();
-        let n_ext = n_old + parents.len();
+        let n_ext = n_old + sources.len();
         if removed.len() != n_ext || self.tri.num_nodes() != n_old {
             return Err(Refused("event arrays of the wrong length"));
+        }
+        if sources.iter().flatten().chain(parents).any(|&p| p >= n_old) {
+            return Err(Refused("a parent index out of range"));
         }
         let mut new_index = vec![usize::MAX; n_ext];
         let mut next = 0;
@@ -216,7 +246,11 @@ impl Connectivity {
         let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
         // Every extended node's wrap shift: a daughter takes its parent's.
         let mut ws: Vec<Shift> = self.wrap_shift.clone();
-        ws.extend(parents.iter().map(|&p| self.wrap_shift[p]));
+        ws.extend(
+            sources
+                .iter()
+                .map(|s| s.map_or([0, 0], |p| self.wrap_shift[p])),
+        );
         let tri_pos = |e: usize| -> Vec3 {
             let p = pos[new_index[e]];
             [
@@ -225,26 +259,29 @@ impl Connectivity {
                 p[2],
             ]
         };
+        // The tetrahedra each operation made or moved (final indices after it): their certificates are
+        // recomputed at the end; every other tetrahedron keeps its vertices and its tolerances.
+        let mut changed: Vec<u32> = Vec::new();
         for &p in parents {
             if removed[p] {
                 return Err(Refused("a parent is also removed"));
             }
-            self.tri.remove_node(p as u32)?;
+            changed.extend(self.tri.remove_node(p as u32)?);
         }
         for (e, &r) in removed.iter().enumerate().take(n_old) {
             if r {
-                self.tri.remove_node(e as u32)?;
+                changed.extend(self.tri.remove_node(e as u32)?);
             }
         }
         for &p in parents {
-            self.tri.insert_node(p as u32, tri_pos(p))?;
+            changed.extend(self.tri.insert_node(p as u32, tri_pos(p))?);
         }
-        for k in 0..parents.len() {
+        for k in 0..sources.len() {
             let e = n_old + k;
             if removed[e] {
                 return Err(Refused("a new daughter is removed"));
             }
-            self.tri.insert_node(e as u32, tri_pos(e))?;
+            changed.extend(self.tri.insert_node(e as u32, tri_pos(e))?);
         }
         let keep: Vec<bool> = removed.iter().map(|r| !r).collect();
         self.tri.compact_nodes(&keep)?;
@@ -253,7 +290,29 @@ impl Connectivity {
             .zip(&keep)
             .filter_map(|(s, &k)| k.then_some(*s))
             .collect();
-        self.cert = None;
+        // The certificate follows: references of the new nodes at their positions, the dropped ones'
+        // removed, the changed tetrahedra recertified.
+        if let Some(mut c) = self.cert.take() {
+            for &p in parents {
+                c.reference[p] = tri_pos(p);
+            }
+            for k in 0..sources.len() {
+                c.reference.push(tri_pos(n_old + k));
+            }
+            let mut i = 0;
+            c.reference.retain(|_| {
+                i += 1;
+                keep[i - 1]
+            });
+            let n_t = self.tri.tetrahedra().len() as u32;
+            changed.retain(|&t| t < n_t);
+            changed.sort_unstable();
+            changed.dedup();
+            if c.reference.len() == self.tri.num_nodes() {
+                self.tri.recertify(&mut c, &changed);
+                self.cert = Some(c);
+            }
+        }
         self.tri_edges = self.tri.periodic_edges();
         self.tri_surface = epithelial_surface(&self.tri, kinds);
         self.reframe();

@@ -54,8 +54,8 @@ pub struct CallReport {
     pub removed: u64,
     /// Ids present in both calls whose kind changed (re-inserted).
     pub kind_changes: u64,
-    /// 1 if this call made its connectivity anew (first call, inserted, removed or re-kinded nodes, or a
-    /// move that flips could not repair), else 0.
+    /// 1 if this call made its connectivity anew (the first call, a node-set change the incremental
+    /// insertion and removal refused, or a move that flips could not repair), else 0.
     pub rebuilt: u64,
     /// 2-3 / 3-2 flips that repaired the connectivity after a pure move (0 when it was kept or rebuilt).
     pub flips: u64,
@@ -91,20 +91,56 @@ pub struct ForceField {
     force_buf: Vec<Vec3>,
 }
 
-/// The connectivity of a new node set (after insertions, removals or kind changes), in the field's order.
+/// The connectivity of a new node set (after insertions, removals or kind changes), in the field's order,
+/// and whether it was rebuilt from scratch.
 ///
-/// Today this rebuilds the triangulation from scratch ([`Connectivity::build`]); it is the one place to
-/// call the triangulation's incremental insertion and removal once they exist (`prev` is the field's
-/// previous connectivity and `kept[k]` the previous index of new node `k`, `None` for an inserted node).
+/// `prev` is the field's previous connectivity and `kept[k]` the previous index of new node `k`
+/// (`None` for an inserted node; survivors keep their order, inserted nodes follow). The previous
+/// triangulation follows the change incrementally ([`Connectivity::follow_node_set`]: removed nodes'
+/// stars retriangulated, new nodes inserted), then the moves ([`Connectivity::refresh`]); it is rebuilt
+/// from scratch ([`Connectivity::build`]) only when there is none or the incremental path refuses.
 fn connect_node_set(
-    _prev: Option<&Connectivity>,
-    _kept: &[Option<u32>],
+    prev: Option<&Connectivity>,
+    kept: &[Option<u32>],
     pos: &[Vec3],
     kinds: &[Kind],
     bbox: PeriodicBox,
     params: &Params,
-) -> Result<Connectivity> {
-    Connectivity::build(pos, kinds, bbox, params.z_gap)
+) -> Result<(Connectivity, bool)> {
+    if let Some(prev) = prev {
+        if let Some(c) = follow_node_set(prev, kept, pos, kinds) {
+            return Ok((c, false));
+        }
+    }
+    Ok((Connectivity::build(pos, kinds, bbox, params.z_gap)?, true))
+}
+
+/// The incremental path of [`connect_node_set`], or `None` when it does not apply or is refused.
+fn follow_node_set(
+    prev: &Connectivity,
+    kept: &[Option<u32>],
+    pos: &[Vec3],
+    kinds: &[Kind],
+) -> Option<Connectivity> {
+    let n_old = prev.wrap_shifts().len();
+    let survivors: Vec<u32> = kept.iter().flatten().copied().collect();
+    let appended = kept.len() - survivors.len();
+    // Survivors first, in their old order, then the inserted nodes.
+    if kept[..survivors.len()].iter().any(|k| k.is_none())
+        || survivors.windows(2).any(|w| w[0] >= w[1])
+        || survivors.iter().any(|&k| k as usize >= n_old)
+    {
+        return None;
+    }
+    let mut removed = vec![true; n_old];
+    for &k in &survivors {
+        removed[k as usize] = false;
+    }
+    removed.resize(n_old + appended, false);
+    let mut c = prev.clone();
+    c.follow_node_set(&removed, appended, pos, kinds).ok()?;
+    c.refresh(pos, kinds).ok()?;
+    Some(c)
 }
 
 /// A tissue holding `pos` as given (possibly outside the box) with default cell states, so that every
@@ -387,7 +423,7 @@ impl ForceField {
         let pos: Vec<Vec3> = src.iter().map(|&h| nodes.pos[h]).collect();
         let kinds: Vec<Kind> = src.iter().map(|&h| nodes.kinds[h]).collect();
         let tissue = node_tissue(&pos, kinds, self.bbox, self.params)?;
-        let conn = connect_node_set(
+        let (conn, rebuilt) = connect_node_set(
             self.state.as_ref().map(|s| &s.conn),
             &kept,
             tissue.positions(),
@@ -421,7 +457,7 @@ impl ForceField {
             inserted,
             removed,
             kind_changes,
-            rebuilt: 1,
+            rebuilt: rebuilt as u64,
             flips: 0,
             reserved: [0; 8],
         })
@@ -739,7 +775,9 @@ mod tests {
         }
         let got = compute(&mut field, &pos, &kinds, &ids).unwrap();
         let r = field.report();
-        assert_eq!((r.nodes, r.inserted, r.removed, r.rebuilt), (320, 2, 2, 1));
+        // Followed incrementally (the stars of the two removed nodes retriangulated, two nodes inserted),
+        // not rebuilt.
+        assert_eq!((r.nodes, r.inserted, r.removed, r.rebuilt), (320, 2, 2, 0));
         assert_eq!(field.len(), 320);
         // The field's order: survivors in their old order (0..320 without 200 and 210), then 900 and 901
         // in the host's order. A tissue built from that node set in that order has the same forces.
@@ -766,7 +804,8 @@ mod tests {
                 assert_eq!(pos[at(id)], m.tissue().positions()[k], "node id {id}");
             }
         }
-        // A kind change is a re-insertion.
+        // A kind change keeps the triangulation (kinds do not enter it): S^E is extracted again, nothing
+        // is rebuilt.
         let mut kinds2 = kinds.clone();
         let k = at(17);
         assert_eq!(kinds2[k], Kind::Ghost);
@@ -775,7 +814,7 @@ mod tests {
         let r = field.report();
         assert_eq!(
             (r.inserted, r.removed, r.kind_changes, r.rebuilt),
-            (0, 0, 1, 1)
+            (0, 0, 1, 0)
         );
     }
 

@@ -395,6 +395,7 @@ fn bench_host(b: &Budget) -> Result<(), String> {
     }
     // Topology changes: remove one node and insert a new id at its place, alternately.
     let mut topo = Vec::new();
+    let mut topo_rebuilt = 0;
     let victim = n / 2;
     for k in 0..b.steps.clamp(3, 10) {
         let mut ids2 = ids.clone();
@@ -413,9 +414,10 @@ fn bench_host(b: &Budget) -> Result<(), String> {
             .map_err(err)?;
         topo.push(t0.elapsed().as_secs_f64());
         let r = field.report();
-        if (r.inserted, r.removed, r.rebuilt) != (1, 1, 1) {
+        if (r.inserted, r.removed) != (1, 1) {
             return Err(format!("host mode: a topology change reported {r:?}"));
         }
+        topo_rebuilt += r.rebuilt;
     }
     // What the host mode adds to a move: the copy of the connectivity that the refresh works on.
     let mut clone = Vec::new();
@@ -447,6 +449,10 @@ fn bench_host(b: &Budget) -> Result<(), String> {
             x.len()
         );
     }
+    println!(
+        "  of the {} topology changes, {topo_rebuilt} were rebuilt (the others followed incrementally)",
+        topo.len()
+    );
     Ok(())
 }
 
