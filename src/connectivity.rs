@@ -114,10 +114,7 @@ impl Connectivity {
             .map_err(geometry_error)?;
         let tri_edges = tri.periodic_edges();
         let tri_surface = epithelial_surface(&tri, kinds);
-        let frame = Frame {
-            base: Vec::new(),
-            len: [bbox.lx, bbox.ly, tri.lz()],
-        };
+        let frame = tri.frame(Vec::new());
         let mut c = Connectivity {
             tri,
             wrap_shift,
@@ -174,6 +171,7 @@ impl Connectivity {
         self.tri_edges = self.tri.periodic_edges();
         self.tri_surface = epithelial_surface(&self.tri, kinds);
         self.frame.len = [bbox.lx, bbox.ly, self.tri.lz()];
+        self.frame.shear = self.tri.shear();
         self.reframe();
         Ok(outcome)
     }

@@ -112,11 +112,7 @@ pub(crate) fn check_input(
 /// of both. Floating point when the tetrahedron is well shaped, otherwise from exact expansions
 /// rounded once at the end.
 pub(crate) fn circumsphere(f: &Frame, v: [Image; 4]) -> ([f64; 3], f64, f64) {
-    let b0 = f.base[v[0].0 as usize];
-    let rel = |p: Image| {
-        let b = f.base[p.0 as usize];
-        [0, 1, 2].map(|k| (b[k] - b0[k]) + (p.1[k] - v[0].1[k]) as f64 * f.len[k])
-    };
+    let rel = |p: Image| f.rel_f64(p, v[0]);
     let (u, w1, w2) = (rel(v[1]), rel(v[2]), rel(v[3]));
     let cr = |a: [f64; 3], b: [f64; 3]| {
         [
@@ -195,11 +191,7 @@ pub(crate) fn volume_matches(vol: f64, want: f64) -> bool {
 
 /// Signed volume `det[b-a, c-a, d-a] / 6` in floating point.
 pub(crate) fn volume(f: &Frame, v: [Image; 4]) -> f64 {
-    let b0 = f.base[v[0].0 as usize];
-    let rel = |p: Image| {
-        let b = f.base[p.0 as usize];
-        [0, 1, 2].map(|k| (b[k] - b0[k]) + (p.1[k] - v[0].1[k]) as f64 * f.len[k])
-    };
+    let rel = |p: Image| f.rel_f64(p, v[0]);
     let (u, w1, w2) = (rel(v[1]), rel(v[2]), rel(v[3]));
     (u[0] * (w1[1] * w2[2] - w1[2] * w2[1]) - u[1] * (w1[0] * w2[2] - w1[2] * w2[0])
         + u[2] * (w1[0] * w2[1] - w1[1] * w2[0]))
@@ -224,7 +216,8 @@ fn cloud_round(
     let [lx, ly, lz] = f.len;
     let lo = [-m[0], -m[1], zmin - m[2]];
     let hi = [lx + m[0], ly + m[1], zmin + lz + m[2]];
-    let kmax = [0, 1, 2].map(|k| (m[k] / f.len[k]).ceil() as i32 + 1);
+    // (One more image in x and y: the z images are sheared by less than a period.)
+    let kmax = [0, 1, 2].map(|k| (m[k] / f.len[k]).ceil() as i32 + 1 + (k < 2) as i32);
     let mut cloud: Vec<Image> = Vec::new();
     for node in 0..n as u32 {
         for ox in -kmax[0]..=kmax[0] {
@@ -452,6 +445,7 @@ pub(crate) fn build(
     let f = Frame {
         base: points.to_vec(),
         len: [pbox.lx, pbox.ly, lz],
+        shear: super::shear_of(pbox.lx, pbox.ly),
     };
     let spacing = (pbox.lx * pbox.ly * lz / n as f64).cbrt();
     // Initial margin: the largest circumradii are those of the tetrahedra across the gap (about
@@ -563,6 +557,7 @@ fn finish(
         zmin,
         gap,
         positions: f.base[..n].to_vec(),
+        shear: f.shear,
         tets,
         adjacent,
         edges,

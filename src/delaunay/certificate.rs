@@ -15,7 +15,7 @@
 //! Degenerate configurations (the exact lattice's cospherical quintuples) are never certified: they stay
 //! watched, and the exact test with its tie-break decides them every time.
 
-use super::predicates::{Frame, Image};
+use super::predicates::Image;
 use super::{PeriodicDelaunay, FACE};
 use crate::geometry::Vec3;
 
@@ -143,10 +143,7 @@ impl PeriodicDelaunay {
     /// tetrahedra first.
     pub fn recertify(&self, c: &mut Certificate, slots: &[u32]) {
         c.tol.resize(self.tets.len(), [0.0; 5]);
-        let frame = Frame {
-            base: std::mem::take(&mut c.reference),
-            len: [self.lx, self.ly, self.lz],
-        };
+        let frame = self.frame(std::mem::take(&mut c.reference));
         let top = c.top;
         for &t in slots {
             let t = t as usize;

@@ -81,20 +81,25 @@ impl Grid {
         rr: f64,
         mut visit: impl FnMut(Image) -> Result<(), E>,
     ) -> Result<(), E> {
-        let mut orange = [(0i32, 0i32); 3];
-        for k in 0..3 {
-            let l = f.len[k];
+        // Offsets whose translate of the ball meets the grid: z first, then x and y for that z (a z
+        // period also shears x and y).
+        let span = |k: usize, ck: f64, l: f64| {
             let top = self.lo[k] + self.cell[k] * self.dims[k] as f64;
-            orange[k] = (
-                ((c[k] - rr - top) / l).floor() as i32,
-                ((c[k] + rr - self.lo[k]) / l).ceil() as i32,
-            );
-        }
-        for ox in orange[0].0..=orange[0].1 {
-            for oy in orange[1].0..=orange[1].1 {
-                for oz in orange[2].0..=orange[2].1 {
+            (
+                ((ck - rr - top) / l).floor() as i32,
+                ((ck + rr - self.lo[k]) / l).ceil() as i32,
+            )
+        };
+        let zr = span(2, c[2], f.len[2]);
+        for oz in zr.0..=zr.1 {
+            let cz = [0, 1].map(|k| c[k] - oz as f64 * f.shear[k]);
+            let xr = span(0, cz[0], f.len[0]);
+            let yr = span(1, cz[1], f.len[1]);
+            for ox in xr.0..=xr.1 {
+                for oy in yr.0..=yr.1 {
                     let o = [ox, oy, oz];
-                    let cs = [0, 1, 2].map(|k| c[k] - o[k] as f64 * f.len[k]);
+                    let t = f.translation(o);
+                    let cs = [c[0] - t[0], c[1] - t[1], c[2] - t[2]];
                     let Some(rx) = self.range(0, cs[0] - rr, cs[0] + rr) else {
                         continue;
                     };

@@ -55,10 +55,7 @@ impl PeriodicDelaunay {
     fn frame_with(&self, extra: &[Vec3]) -> Frame {
         let mut base = self.positions.clone();
         base.extend_from_slice(extra);
-        Frame {
-            base,
-            len: [self.lx, self.ly, self.lz],
-        }
+        self.frame(base)
     }
 
     /// Moves the tetrahedra into a mesh with an open undo log.
@@ -106,13 +103,12 @@ impl PeriodicDelaunay {
             f.base[m as usize] = p;
             f
         };
-        let len = f.len;
-        // The image of q nearest to a point.
+        let (len, sh) = (f.len, f.shear);
+        // The image of q nearest to a point (z first: a z period also shears x and y).
         let near = |c: [f64; 3]| -> Image {
-            (
-                m,
-                [0, 1, 2].map(|k| ((c[k] - p[k]) / len[k]).round() as i32),
-            )
+            let oz = ((c[2] - p[2]) / len[2]).round() as i32;
+            let o = [0, 1].map(|k| ((c[k] - p[k] - oz as f64 * sh[k]) / len[k]).round() as i32);
+            (m, [o[0], o[1], oz])
         };
         // A tetrahedron in conflict, with q's image in its frame.
         let mut seed = None;

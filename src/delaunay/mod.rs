@@ -55,6 +55,18 @@ pub use repair::Repair;
 use std::fmt;
 pub use update::{RebuildReason, UpdateOutcome};
 
+/// The shear of the 3-torus closure, as fractions of `lx` and `ly`: one z period also translates by
+/// `(SHEAR[0] lx, SHEAR[1] ly)`. Without it the top and bottom layers of the lattice with an odd number
+/// of layers are exact translates of each other across the gap, and the tetrahedra there carry exact
+/// ties and coplanarities that no 2-3 / 3-2 flip can resolve as the layers move. (Irrational-looking
+/// fractions, `2 - golden ratio` and `sqrt(5) - 2`, so no lattice direction lines up.)
+pub(crate) const SHEAR: [f64; 2] = [0.381_966_011_250_105_1, 0.236_067_977_499_789_7];
+
+/// The shear vector of a box.
+pub fn shear_of(lx: f64, ly: f64) -> [f64; 2] {
+    [SHEAR[0] * lx, SHEAR[1] * ly]
+}
+
 /// Integer image offset along x, y and z (z in units of the connectivity period `lz`).
 pub type Offset = [i32; 3];
 
@@ -264,6 +276,8 @@ pub struct PeriodicDelaunay {
     pub(crate) gap: f64,
     /// The node positions the triangulation is Delaunay for (the last build or update).
     pub(crate) positions: Vec<Vec3>,
+    /// The x and y displacement of one z period ([`shear_of`]).
+    pub(crate) shear: [f64; 2],
     /// Positively oriented (`det[b-a, c-a, d-a] > 0`), the smallest image first-offset normalised.
     pub(crate) tets: Vec<[Image; 4]>,
     /// `adjacent[t][k] = (u, shift)`: the tetrahedron across the face opposite vertex `k` of `t`; adding
@@ -300,6 +314,20 @@ impl PeriodicDelaunay {
     pub fn periodic_box(&self) -> PeriodicBox {
         PeriodicBox::new(self.lx, self.ly)
     }
+    /// The frame of the predicates for positions `base` (this triangulation's periods and shear).
+    pub fn frame(&self, base: Vec<Vec3>) -> predicates::Frame {
+        predicates::Frame {
+            base,
+            len: [self.lx, self.ly, self.lz],
+            shear: self.shear,
+        }
+    }
+
+    /// The xy displacement of one z period (see [`SHEAR`]).
+    pub fn shear(&self) -> [f64; 2] {
+        self.shear
+    }
+
     /// The z period of the 3-torus closure, fixed at build.
     pub fn lz(&self) -> f64 {
         self.lz

@@ -51,6 +51,9 @@ pub type Image = (u32, [i32; 3]);
 pub struct Frame {
     pub base: Vec<[f64; 3]>,
     pub len: [f64; 3],
+    /// The x and y displacement of one z period: the image offset `(ox, oy, oz)` is the translation
+    /// `(ox lx + oz sx, oy ly + oz sy, oz lz)` (a sheared 3-torus closure; see `PeriodicDelaunay`).
+    pub shear: [f64; 2],
 }
 
 const U: f64 = f64::EPSILON * 0.5; // unit roundoff 2^-53
@@ -154,6 +157,34 @@ fn fe_diff(a: f64, e: f64, k: i32, l: f64) -> Fe {
     }
 }
 
+/// `(a - e) + k L + m S` with its rounding error bound.
+#[inline]
+fn fe_diff2(a: f64, e: f64, k: i32, l: f64, m: i32, sh: f64) -> Fe {
+    if m == 0 {
+        return fe_diff(a, e, k, l);
+    }
+    let s = a - e;
+    let t1 = k as f64 * l;
+    let t2 = m as f64 * sh;
+    let w = s + t1;
+    let v = w + t2;
+    Fe {
+        v,
+        e: U * (s.abs() + t1.abs() + t2.abs() + w.abs() + v.abs()),
+    }
+}
+
+/// `(a - e) + k L + m S` exactly.
+#[inline]
+fn ex_diff2(a: f64, e: f64, k: i32, l: f64, m: i32, sh: f64) -> Expansion {
+    let d = ex_diff(a, e, k, l);
+    if m == 0 {
+        return d;
+    }
+    let (h, lo) = ex::two_product(m as f64, sh);
+    ex::sum(&d, &ex::from_pair(h, lo))
+}
+
 /// `(a - e) + k L` exactly.
 #[inline]
 fn ex_diff(a: f64, e: f64, k: i32, l: f64) -> Expansion {
@@ -205,12 +236,44 @@ impl Frame {
     #[inline]
     fn fe_rel(&self, p: Image, o: Image) -> [Fe; 3] {
         let (a, e) = (self.base[p.0 as usize], self.base[o.0 as usize]);
-        [0, 1, 2].map(|k| fe_diff(a[k], e[k], p.1[k] - o.1[k], self.len[k]))
+        let dz = p.1[2] - o.1[2];
+        [
+            fe_diff2(a[0], e[0], p.1[0] - o.1[0], self.len[0], dz, self.shear[0]),
+            fe_diff2(a[1], e[1], p.1[1] - o.1[1], self.len[1], dz, self.shear[1]),
+            fe_diff(a[2], e[2], dz, self.len[2]),
+        ]
     }
     #[inline]
     pub(crate) fn ex_rel(&self, p: Image, o: Image) -> [Expansion; 3] {
         let (a, e) = (self.base[p.0 as usize], self.base[o.0 as usize]);
-        [0, 1, 2].map(|k| ex_diff(a[k], e[k], p.1[k] - o.1[k], self.len[k]))
+        let dz = p.1[2] - o.1[2];
+        [
+            ex_diff2(a[0], e[0], p.1[0] - o.1[0], self.len[0], dz, self.shear[0]),
+            ex_diff2(a[1], e[1], p.1[1] - o.1[1], self.len[1], dz, self.shear[1]),
+            ex_diff(a[2], e[2], dz, self.len[2]),
+        ]
+    }
+
+    /// `p - o` in floating point (rounded; for geometry that needs no exactness).
+    #[inline]
+    pub fn rel_f64(&self, p: Image, o: Image) -> [f64; 3] {
+        let (a, e) = (self.base[p.0 as usize], self.base[o.0 as usize]);
+        let d = [p.1[0] - o.1[0], p.1[1] - o.1[1], p.1[2] - o.1[2]];
+        [
+            (a[0] - e[0]) + d[0] as f64 * self.len[0] + d[2] as f64 * self.shear[0],
+            (a[1] - e[1]) + d[1] as f64 * self.len[1] + d[2] as f64 * self.shear[1],
+            (a[2] - e[2]) + d[2] as f64 * self.len[2],
+        ]
+    }
+
+    /// The translation of an image offset.
+    #[inline]
+    pub fn translation(&self, o: [i32; 3]) -> [f64; 3] {
+        [
+            o[0] as f64 * self.len[0] + o[2] as f64 * self.shear[0],
+            o[1] as f64 * self.len[1] + o[2] as f64 * self.shear[1],
+            o[2] as f64 * self.len[2],
+        ]
     }
 
     /// `fe_rel` with every coordinate difference widened by `spread`: the enclosure of the difference
@@ -358,7 +421,8 @@ impl Frame {
     #[inline]
     pub fn coord(&self, p: Image) -> [f64; 3] {
         let b = self.base[p.0 as usize];
-        [0, 1, 2].map(|k| b[k] + p.1[k] as f64 * self.len[k])
+        let t = self.translation(p.1);
+        [b[0] + t[0], b[1] + t[1], b[2] + t[2]]
     }
 
     /// Exact sign of `orient3d(a, b, c, d)` on the image points.

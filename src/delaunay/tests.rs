@@ -74,6 +74,7 @@ fn exact_predicates_agree_with_robust_on_representable_images() {
         let f = Frame {
             base,
             len: [16.0, 16.0, 16.0],
+            shear: [0.0, 0.0],
         };
         let mut zeros = (0, 0);
         for _ in 0..4000 {
@@ -122,7 +123,12 @@ fn exact_predicates_are_translation_invariant() {
         (lat, [lb.lx, lb.ly, 3.0 * DZ + 3.0]),
     ] {
         let n = base.len() as u32;
-        let f = Frame { base, len };
+        // A sheared closure too: its exact path adds the z offset's shear to x and y.
+        let f = Frame {
+            base,
+            len,
+            shear: [0.375 * len[0], 0.21875 * len[1]],
+        };
         let mut zeros = 0;
         for it in 0..3000 {
             let o0: [i32; 3] = [0, 1, 2].map(|_| rng.random_range(-1..=1));
@@ -163,6 +169,7 @@ fn lattice_degeneracies_are_exact_across_the_boundary() {
     let f = Frame {
         base: pts,
         len: [b.lx, b.ly, 10.0],
+        shear: [0.0, 0.0],
     };
     let row: Vec<u32> = (0..ijk.len())
         .filter(|&i| ijk[i][1] == 0 && ijk[i][2] == 1)
@@ -250,6 +257,7 @@ fn symbolic_perturbation_is_consistent_and_matches_explicit_lift() {
     let f = Frame {
         base: sp.clone(),
         len: [16.0, 16.0, 16.0],
+        shear: [0.0, 0.0],
     };
     let mut tested = 0;
     for _ in 0..300 {
@@ -312,10 +320,7 @@ fn build_checked(pts: &[Vec3], b: PeriodicBox) -> PeriodicDelaunay {
     assert_eq!(f, 2 * tt);
     assert_eq!(v - e + f - tt, 0, "Euler characteristic");
     // Faces are oriented towards their opposite vertex; adjacency is symmetric; volumes positive.
-    let fr = Frame {
-        base: pts.to_vec(),
-        len: [b.lx, b.ly, t.lz()],
-    };
+    let fr = t.frame(pts.to_vec());
     for v in t.tetrahedra() {
         use crate::geometry::{cross, dot, sub};
         let c = v.map(|q| fr.coord(q));
@@ -396,9 +401,10 @@ fn lattice_neighbours_in_plane(nx: usize, ny: usize, nz: usize, ng: usize) {
     // Periodic consistency: the xy displacement set over edges crossing the left boundary equals
     // that over edges crossing the right one, and the same for y.
     let disp = |e: &Edge| {
+        let sh = t.shear();
         let pj = [
-            pts[e.j as usize][0] + e.shift[0] as f64 * b.lx,
-            pts[e.j as usize][1] + e.shift[1] as f64 * b.ly,
+            pts[e.j as usize][0] + e.shift[0] as f64 * b.lx + e.shift[2] as f64 * sh[0],
+            pts[e.j as usize][1] + e.shift[1] as f64 * b.ly + e.shift[2] as f64 * sh[1],
         ];
         [pj[0] - pts[e.i as usize][0], pj[1] - pts[e.i as usize][1]]
     };
@@ -679,9 +685,15 @@ fn every_error_path_returns_its_variant() {
         PeriodicDelaunay::build(&line, b).err(),
         Some(DelaunayError::Coplanar { n: 6 })
     );
-    // Too small for the tie-break: a single exactly planar lattice layer and a point off it.
-    let (mut pts, bb, _) = lattice(8, 10, 1, 0);
-    pts.push([0.25, 0.3, 0.5]);
+    // Too small for the tie-break: in a 1 x 1 box the images of node 0 make a unit square, co-circular,
+    // and the empty sphere through it and node 1 holds four images of node 0.
+    let pts = vec![
+        [0.0, 0.0, 0.0],
+        [0.5, 0.5, 0.5],
+        [0.5, 0.5, 1.5],
+        [0.0, 0.5, 1.0],
+    ];
+    let bb = PeriodicBox::new(1.0, 1.0);
     let Err(e) = PeriodicDelaunay::build(&pts, bb) else {
         panic!("exact ties between images of one node are rejected")
     };
@@ -1091,19 +1103,17 @@ fn thin_and_anisotropic_boxes() {
         );
     }
 }
-/// Where the lattice is exactly degenerate in the final triangulation: with 4 layers ([8,10,2,1]) no
-/// tetrahedron has a fifth point on its sphere; with 5 layers ([12,14,3,1]) the top and bottom layers
-/// are aligned across the z gap and the gap-crossing tetrahedra carry exact ties, which the symbolic
-/// perturbation decides (and `validate` accepts, in the perturbed sense).
+/// Where the lattice is exactly degenerate in the final triangulation: nowhere. Within the slab no
+/// tetrahedron of either lattice has a fifth point on its sphere; with 5 layers ([12,14,3,1]) the top and
+/// bottom layers are exact translates of each other in x and y, and an unsheared z closure made the
+/// tetrahedra across the gap carry exact ties (and coplanarities no flip resolves). The sheared closure
+/// (`SHEAR`) leaves none.
 #[test]
-fn lattice_ties_are_in_the_gap() {
+fn lattice_has_no_ties_with_the_sheared_closure() {
     for (nx, ny, nz, ng) in [(8, 10, 2, 1), (12, 14, 3, 1)] {
         let (pts, b, ijk) = lattice(nx, ny, nz, ng);
         let t = PeriodicDelaunay::build(&pts, b).unwrap();
-        let f = Frame {
-            base: pts.clone(),
-            len: [b.lx, b.ly, t.lz()],
-        };
+        let f = t.frame(pts.clone());
         let g = super::grid::Grid::new(&pts);
         let (mut ties, mut gap_ties) = (0, 0);
         for v in t.tetrahedra() {
@@ -1125,8 +1135,7 @@ fn lattice_ties_are_in_the_gap() {
             "{:?}: {ties} tied (tet, point) pairs, {gap_ties} in gap-crossing tets",
             [nx, ny, nz, ng]
         );
-        assert_eq!(ties, gap_ties);
-        assert_eq!(ties > 0, nz == 3);
+        assert_eq!((ties, gap_ties), (0, 0));
         t.validate(&pts).unwrap();
     }
 }
@@ -1164,10 +1173,7 @@ fn certificate_tolerances_are_honoured_at_the_corners_of_their_boxes() {
             "only {sizeable} of {} tolerances above a quarter of the top skin",
             tols.len()
         );
-        let mut f = Frame {
-            base: pts.clone(),
-            len: [t.lx, t.ly, t.lz],
-        };
+        let mut f = t.frame(pts.clone());
         let mut checked = 0;
         for (ti, v) in t.tetrahedra().iter().enumerate() {
             let rv = [v[1], v[0], v[2], v[3]];
@@ -1219,10 +1225,7 @@ fn certificate_tolerances_are_within_three_orders_of_the_true_margin() {
     let (pts, b) = random_points(300, 8);
     let t = PeriodicDelaunay::build(&pts, b).unwrap();
     let c = t.certificate(pts.clone());
-    let mut f = Frame {
-        base: pts.clone(),
-        len: [t.lx, t.ly, t.lz],
-    };
+    let mut f = t.frame(pts.clone());
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     let (mut found, mut close) = (0, 0);
     for (ti, v) in t.tetrahedra().iter().enumerate() {

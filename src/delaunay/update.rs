@@ -172,10 +172,7 @@ impl PeriodicDelaunay {
         // The renaming adds the same w_j to an image whichever frame names it, so the adjacency
         // shifts are unchanged.
         let tets: Vec<[Image; 4]> = self.tets.iter().map(|v| v.map(rename)).collect();
-        let f = Frame {
-            base: points.to_vec(),
-            len: [self.lx, self.ly, self.lz],
-        };
+        let f = self.frame(points.to_vec());
         let mut mesh = Mesh {
             corrupt: false,
             f: &f,

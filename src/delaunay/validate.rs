@@ -26,10 +26,7 @@ pub(crate) fn validate(tri: &PeriodicDelaunay, points: &[Vec3]) -> Result<(), St
             points.len()
         ));
     }
-    let f = Frame {
-        base: points.to_vec(),
-        len: [tri.lx, tri.ly, tri.lz],
-    };
+    let f = tri.frame(points.to_vec());
     let tets = &tri.tets;
     if tets.is_empty() {
         return Err("no tetrahedra".into());
