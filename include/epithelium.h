@@ -544,7 +544,9 @@ epi_status epi_tissue_remove_force(epi_tissue *t, uint32_t id);
  * Switches a rule of the scene on or off. Names: "proliferation" (0 off, 1 all epithelial cells,
  * 2 by region), "renewal", "anoikis", "density_death", "z_anchor" (0/1), "pin" (1: fixed geometry, epithelial
  * z pinned at the current mean epithelial height; 0: off), "pin_height" (pin at this z). Everything is off
- * by default, and what is off costs nothing.
+ * by default, and what is off costs nothing. "max_displacement" (CD, > 0; 0 restores the default, the
+ * spring cutoff) bounds how far a node may move in one step or sub-step: a step that would move a node
+ * farther is refused with `EPI_ERR_NUMERICAL` and undone (`dt` too large for the forces).
  */
 epi_status epi_tissue_set_option(epi_tissue *t,
                                  const char *name,
@@ -556,6 +558,27 @@ epi_status epi_tissue_set_option(epi_tissue *t,
 epi_status epi_tissue_get_option(const epi_tissue *t,
                                  const char *name,
                                  double *value);
+
+/**
+ * Sets the time-stepping method: "euler" (forward Euler, the default), "heun" (RK2), "rk4" (classic RK4),
+ * with `tolerance` 0; "bs32" (Bogacki-Shampine 3(2), `tolerance` = absolute error tolerance on positions
+ * per sub-step, CD) or "capped_euler" (forward Euler sub-steps moving no node more than `tolerance` CD),
+ * with `tolerance` finite and > 0. Events stay on the grid of `dt`; the adaptive methods sub-step inside
+ * one `dt`. Every stage of a step sees the connectivity of the start of that step (or sub-step). Not
+ * stored in checkpoints. An unknown name or a wrong tolerance is `EPI_ERR_INVALID_ARGUMENT` and changes
+ * nothing.
+ */
+epi_status epi_tissue_set_method(epi_tissue *t,
+                                 const char *name,
+                                 double tolerance);
+
+/**
+ * The time-stepping method: `*name` receives a static NUL-terminated string ("euler", "heun", "rk4",
+ * "bs32", "capped_euler"), `*tolerance` its tolerance (0 for the fixed-step methods). Either may be NULL.
+ */
+epi_status epi_tissue_get_method(const epi_tissue *t,
+                                 const char **name,
+                                 double *tolerance);
 
 /**
  * Copies the cell states (EPI_PROLIFERATIVE, EPI_DIFFERENTIATED, EPI_APOPTOTIC) into `states` (len >= n).

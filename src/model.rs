@@ -7,7 +7,7 @@
 use crate::connectivity::Connectivity;
 use crate::error::{Error, Result};
 use crate::geometry::{PeriodicEdge, PeriodicTriangle, Vec3};
-use crate::integrate::EventCounts;
+use crate::integrate::{EventCounts, Method, RkWork};
 use crate::lifecycle::Turnover;
 use crate::mechanics::{model_energies, model_forces, surface_curvature, Energies, Workspace};
 use crate::tissue::{Kind, Tissue};
@@ -41,6 +41,13 @@ pub struct Model {
     pub(crate) force_buf: Vec<Vec3>,
     pub(crate) user_buf: Vec<Vec3>,
     pub(crate) pos_buf: Vec<Vec3>,
+    /// The time-stepping method (forward Euler by default); not stored in checkpoints.
+    pub(crate) method: Method,
+    /// The displacement bound of one (sub-)step; `None`: the spring cutoff. Not stored in checkpoints.
+    pub(crate) max_displacement: Option<f64>,
+    pub(crate) rk: RkWork,
+    /// Force evaluations (model + user forces) made by stepping since creation (work counts).
+    pub(crate) force_evaluations: u64,
 }
 
 impl std::fmt::Debug for Model {
@@ -51,6 +58,7 @@ impl std::fmt::Debug for Model {
             .field("options", &self.options)
             .field("user_forces", &self.user.len())
             .field("events", &self.events)
+            .field("method", &self.method)
             .finish()
     }
 }
@@ -75,6 +83,10 @@ impl Model {
             force_buf: Vec::new(),
             user_buf: Vec::new(),
             pos_buf: Vec::new(),
+            method: Method::Euler,
+            max_displacement: None,
+            rk: RkWork::default(),
+            force_evaluations: 0,
         }
     }
 
@@ -240,6 +252,12 @@ impl Model {
             repairs: v[5],
         };
         Ok((m, x.user))
+    }
+
+    /// Force evaluations made by stepping since this model was made (not stored in checkpoints): one per
+    /// forward Euler step, two per Heun step, four per RK4 step, three per bs32 sub-step tried.
+    pub fn force_evaluations(&self) -> u64 {
+        self.force_evaluations
     }
 
     /// Event counts since creation.

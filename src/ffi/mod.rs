@@ -844,7 +844,7 @@ pub unsafe extern "C" fn epi_tissue_remove_force(t: *mut epi_tissue, id: u32) ->
     boundary("epi_tissue_remove_force", || model_mut(t)?.remove_force(id))
 }
 
-const OPTION_NAMES: &str = "proliferation (0 off, 1 all, 2 by_region), renewal, anoikis, density_death, z_anchor, pin (0/1: pin epithelial z at the current mean epithelial height), pin_height";
+const OPTION_NAMES: &str = "proliferation (0 off, 1 all, 2 by_region), renewal, anoikis, density_death, z_anchor, pin (0/1: pin epithelial z at the current mean epithelial height), pin_height, max_displacement (CD > 0; 0: the default, the spring cutoff)";
 
 fn flag(name: &str, v: f64) -> Result<bool> {
     if v == 0.0 {
@@ -861,7 +861,9 @@ fn flag(name: &str, v: f64) -> Result<bool> {
 /// Switches a rule of the scene on or off. Names: "proliferation" (0 off, 1 all epithelial cells,
 /// 2 by region), "renewal", "anoikis", "density_death", "z_anchor" (0/1), "pin" (1: fixed geometry, epithelial
 /// z pinned at the current mean epithelial height; 0: off), "pin_height" (pin at this z). Everything is off
-/// by default, and what is off costs nothing.
+/// by default, and what is off costs nothing. "max_displacement" (CD, > 0; 0 restores the default, the
+/// spring cutoff) bounds how far a node may move in one step or sub-step: a step that would move a node
+/// farther is refused with `EPI_ERR_NUMERICAL` and undone (`dt` too large for the forces).
 #[no_mangle]
 pub unsafe extern "C" fn epi_tissue_set_option(
     t: *mut epi_tissue,
@@ -902,6 +904,10 @@ pub unsafe extern "C" fn epi_tissue_set_option(
                 }
             }
             "pin_height" => o.pin_height = Some(value),
+            "max_displacement" => {
+                let bound = (value != 0.0).then_some(value);
+                return m.set_max_displacement(bound);
+            }
             _ => {
                 return Err(Error::invalid(format!(
                     "unknown option name `{name}` (known: {OPTION_NAMES})"
@@ -937,12 +943,61 @@ pub unsafe extern "C" fn epi_tissue_get_option(
             "z_anchor" => b(o.z_anchor),
             "pin" => b(o.pin_height.is_some()),
             "pin_height" => o.pin_height.unwrap_or(f64::NAN),
+            "max_displacement" => m.max_displacement(),
             _ => {
                 return Err(Error::invalid(format!(
                     "unknown option name `{name}` (known: {OPTION_NAMES})"
                 )))
             }
         };
+        Ok(())
+    })
+}
+
+/// Sets the time-stepping method: "euler" (forward Euler, the default), "heun" (RK2), "rk4" (classic RK4),
+/// with `tolerance` 0; "bs32" (Bogacki-Shampine 3(2), `tolerance` = absolute error tolerance on positions
+/// per sub-step, CD) or "capped_euler" (forward Euler sub-steps moving no node more than `tolerance` CD),
+/// with `tolerance` finite and > 0. Events stay on the grid of `dt`; the adaptive methods sub-step inside
+/// one `dt`. Every stage of a step sees the connectivity of the start of that step (or sub-step). Not
+/// stored in checkpoints. An unknown name or a wrong tolerance is `EPI_ERR_INVALID_ARGUMENT` and changes
+/// nothing.
+#[no_mangle]
+pub unsafe extern "C" fn epi_tissue_set_method(
+    t: *mut epi_tissue,
+    name: *const c_char,
+    tolerance: f64,
+) -> epi_status {
+    boundary("epi_tissue_set_method", || {
+        let m = model_mut(t)?;
+        let name = c_str(name, "name")?;
+        let method = crate::integrate::Method::parse(name, tolerance)?;
+        m.set_method(method)
+    })
+}
+
+/// The time-stepping method: `*name` receives a static NUL-terminated string ("euler", "heun", "rk4",
+/// "bs32", "capped_euler"), `*tolerance` its tolerance (0 for the fixed-step methods). Either may be NULL.
+#[no_mangle]
+pub unsafe extern "C" fn epi_tissue_get_method(
+    t: *const epi_tissue,
+    name: *mut *const c_char,
+    tolerance: *mut f64,
+) -> epi_status {
+    boundary("epi_tissue_get_method", || {
+        let m = model_ref(t)?.method();
+        if let Some(out) = name.as_mut() {
+            let s: &'static CStr = match m {
+                crate::integrate::Method::Euler => c"euler",
+                crate::integrate::Method::Heun => c"heun",
+                crate::integrate::Method::Rk4 => c"rk4",
+                crate::integrate::Method::Bs32 { .. } => c"bs32",
+                crate::integrate::Method::CappedEuler { .. } => c"capped_euler",
+            };
+            *out = s.as_ptr();
+        }
+        if let Some(out) = tolerance.as_mut() {
+            *out = m.tolerance();
+        }
         Ok(())
     })
 }

@@ -2,13 +2,18 @@
 //! removals (killers, anoikis), divisions, connectivity update, forces, move, boundary conditions (wrap,
 //! pins), `t += dt`.
 //!
-//! Forward Euler: `r <- r + (dt / nu) F`, with `F` the model forces plus every user force. A step that fails
-//! (a user callback returns non-zero, a force is not finite, the connectivity cannot be rebuilt) is undone:
-//! the tissue is exactly as it was before that step. Only what the scene switched on runs.
+//! Forward Euler (the default): `r <- r + (dt / nu) F`, with `F` the model forces plus every user force; the
+//! other methods (Heun, RK4, Bogacki–Shampine 3(2), capped Euler) are in [`methods`] and keep the same event
+//! grid. A step that fails (a user callback returns non-zero, a force or a new position is not finite, a
+//! node would move more than the displacement bound, the connectivity cannot be rebuilt) is undone: the
+//! tissue is exactly as it was before that step. Only what the scene switched on runs.
 
 use rand::Rng;
 
-use crate::delaunay::UpdateOutcome;
+pub mod methods;
+pub(crate) use methods::RkWork;
+pub use methods::{Method, METHOD_NAMES};
+
 use crate::error::{Error, Result};
 use crate::geometry::Vec3;
 use crate::lifecycle::{daughter_positions, division_plane, region, Proliferation, Region};
@@ -78,7 +83,11 @@ impl Model {
         } else {
             None
         };
-        let result = self.move_nodes();
+        let result = if self.method == Method::Euler {
+            self.move_nodes()
+        } else {
+            self.move_nodes_method()
+        };
         if let (Err(_), Some((t, c, e, stale))) = (&result, snapshot) {
             self.tissue = t;
             self.conn = c;
@@ -90,18 +99,7 @@ impl Model {
 
     /// Connectivity update, forces, move, boundary conditions, time. Changes nothing unless it succeeds.
     fn move_nodes(&mut self) -> Result<()> {
-        if self.conn_stale {
-            self.rebuild()?;
-        } else {
-            match self
-                .conn
-                .refresh(self.tissue.positions(), self.tissue.kinds())?
-            {
-                UpdateOutcome::Kept => {}
-                UpdateOutcome::Repaired { .. } => self.events.repairs += 1,
-                UpdateOutcome::Rebuilt(_) => self.events.rebuilds += 1,
-            }
-        }
+        self.update_connectivity()?;
         let n = self.tissue.len();
         let mut f = std::mem::take(&mut self.force_buf);
         f.resize(n, [0.0; 3]);
@@ -111,8 +109,15 @@ impl Model {
         r
     }
 
-    /// Model forces plus user forces into `f`.
+    /// Model forces plus user forces into `f`, user forces called at the tissue's time.
     pub(crate) fn total_forces(&mut self, f: &mut [Vec3]) -> Result<()> {
+        let time = self.tissue.time();
+        self.total_forces_at(f, time)
+    }
+
+    /// Model forces plus user forces into `f`, user forces called at `time` (a stage time).
+    pub(crate) fn total_forces_at(&mut self, f: &mut [Vec3], time: f64) -> Result<()> {
+        self.force_evaluations += 1;
         self.forces(f)?;
         if self.user.is_empty() {
             return Ok(());
@@ -120,7 +125,6 @@ impl Model {
         let n = f.len();
         let mut buf = std::mem::take(&mut self.user_buf);
         buf.resize(n, [0.0; 3]);
-        let time = self.tissue.time();
         let mut result = Ok(());
         for (id, force) in self.user.iter_mut() {
             buf.iter_mut().for_each(|v| *v = [0.0; 3]);
@@ -172,15 +176,26 @@ impl Model {
                 .zip(f)
                 .map(|(r, v)| [r[0] + h * v[0], r[1] + h * v[1], r[2] + h * (v[2] - anchor)]),
         );
+        let r =
+            methods::check_displacement(self.tissue.positions(), &next, self.max_displacement())
+                .and_then(|_| self.commit_positions(&mut next));
+        self.pos_buf = next;
+        r?;
+        self.tissue.advance(p.dt, 1);
+        Ok(())
+    }
+
+    /// Pins, the finiteness check, wrap into the box: then `next` becomes the positions (the connectivity's
+    /// shifts follow the wraps). Returns whether a node wrapped. On error nothing changes.
+    pub(crate) fn commit_positions(&mut self, next: &mut [Vec3]) -> Result<bool> {
         if let Some(z) = self.options.pin_height {
-            for (r, k) in next.iter_mut().zip(kinds) {
+            for (r, k) in next.iter_mut().zip(self.tissue.kinds()) {
                 if *k == Kind::Epithelial {
                     r[2] = z;
                 }
             }
         }
         if let Some(i) = next.iter().position(|r| !r.iter().all(|x| x.is_finite())) {
-            self.pos_buf = next;
             return Err(Error::Numerical(format!(
                 "the new position of node {i} is not finite"
             )));
@@ -196,13 +211,11 @@ impl Model {
                 s
             })
             .collect();
-        self.tissue.positions_mut().copy_from_slice(&next);
-        self.pos_buf = next;
+        self.tissue.positions_mut().copy_from_slice(next);
         if wrapped_any {
             self.conn.apply_wraps(&shifts);
         }
-        self.tissue.advance(p.dt, 1);
-        Ok(())
+        Ok(wrapped_any)
     }
 
     /// Migration scene: epithelial cells in the proliferative region cycle, the others pause.

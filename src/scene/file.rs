@@ -15,6 +15,8 @@
 //! seed = 1                      # realisation k uses seed + k
 //! sample_every = 0.01           # h, CSV rows
 //! frame_every = 0.1             # h, VTK frames of realisation 0 (0: none)
+//! method = "euler"              # "euler" (default), "heun", "rk4", "bs32", "capped_euler"
+//! tolerance = 1e-4              # CD: bs32's error tolerance, capped_euler's displacement cap (only these)
 //! [params]                      # any epi_params name, e.g. beta = 4.0
 //! [turnover]                    # proliferation = "off" | "all" | "by_region"; renewal, anoikis, density_death
 //! [constraints]                 # z_anchor = false, pin = false (fixed geometry)
@@ -27,6 +29,7 @@ use std::path::Path;
 use serde::Deserialize;
 
 use crate::error::{Error, Result};
+use crate::integrate::Method;
 use crate::lifecycle::{Proliferation, Turnover};
 use crate::params::Params;
 use crate::scene::lattice::{check_perturbation, LatticeSize};
@@ -69,6 +72,10 @@ struct RawRun {
     sample_every: f64,
     #[serde(default)]
     frame_every: f64,
+    #[serde(default)]
+    method: Option<String>,
+    #[serde(default)]
+    tolerance: Option<f64>,
 }
 
 fn one() -> u32 {
@@ -131,6 +138,8 @@ pub struct Scene {
     pub seed: u64,
     pub sample_every: f64,
     pub frame_every: f64,
+    /// The time-stepping method of every variant (`run.method`, `run.tolerance`); forward Euler by default.
+    pub method: Method,
     /// At least one; a scene without `[variants]` has one variant named after the scene.
     pub variants: Vec<Variant>,
 }
@@ -207,6 +216,12 @@ impl Scene {
                 "{ctx}: key `run.realisations` = 0 must be >= 1"
             )));
         }
+        let method = match (&raw.run.method, raw.run.tolerance) {
+            (None, None) => Ok(Method::Euler),
+            (None, Some(t)) => Method::parse("euler", t),
+            (Some(m), t) => Method::parse(m, t.unwrap_or(0.0)),
+        }
+        .map_err(|e| Error::invalid(format!("{ctx}: keys `run.method`, `run.tolerance`: {e}")))?;
         let mut base = Params::default();
         apply_params(&mut base, &raw.params, &format!("{ctx}: [params]"))?;
         let mut turnover = Turnover::default();
@@ -255,6 +270,7 @@ impl Scene {
             seed: raw.run.seed,
             sample_every: raw.run.sample_every,
             frame_every: raw.run.frame_every,
+            method,
             variants,
         })
     }
@@ -294,6 +310,16 @@ params = { beta = 0.0 }
         assert_eq!(s.variants[0].params.beta, 0.0);
         assert_eq!(s.variants[1].params.beta, 4.0);
         assert_eq!(s.realisations, 3);
+        assert_eq!(s.method, Method::Euler);
+        let s = Scene::parse(
+            &OK.replace(
+                "realisations = 3",
+                "realisations = 3\nmethod = \"bs32\"\ntolerance = 1e-5",
+            ),
+            "t.toml",
+        )
+        .unwrap();
+        assert_eq!(s.method, Method::Bs32 { tolerance: 1e-5 });
     }
 
     #[test]
@@ -325,6 +351,32 @@ params = { beta = 0.0 }
             (
                 format!("{OK}\n[turnover]\nproliferation = \"sometimes\"\n"),
                 "proliferation",
+            ),
+            (
+                OK.replace("realisations = 3", "realisations = 3\nmethod = \"rk5\""),
+                "unknown method \"rk5\"",
+            ),
+            (
+                OK.replace("realisations = 3", "realisations = 3\nmethod = \"bs32\""),
+                "`tolerance` = 0 must be finite and > 0",
+            ),
+            (
+                OK.replace(
+                    "realisations = 3",
+                    "realisations = 3\nmethod = \"bs32\"\ntolerance = -1e-4",
+                ),
+                "run.tolerance",
+            ),
+            (
+                OK.replace(
+                    "realisations = 3",
+                    "realisations = 3\nmethod = \"rk4\"\ntolerance = 1e-4",
+                ),
+                "must be 0",
+            ),
+            (
+                OK.replace("realisations = 3", "realisations = 3\nmethod = 4"),
+                "method",
             ),
         ];
         for (text, key) in cases {

@@ -47,6 +47,8 @@ pub struct LinePlot {
     pub x_label: String,
     pub y_label: String,
     pub y_scale: Scale,
+    /// Linear by default; with [`Scale::Log10`] every `x` must be > 0.
+    pub x_scale: Scale,
     pub series: Vec<Series>,
 }
 
@@ -62,6 +64,11 @@ impl LinePlot {
     /// Builder: sets the y scale.
     pub fn y_scale(mut self, s: Scale) -> LinePlot {
         self.y_scale = s;
+        self
+    }
+    /// Builder: sets the x scale (log-log work-precision plots).
+    pub fn x_scale(mut self, s: Scale) -> LinePlot {
+        self.x_scale = s;
         self
     }
     /// Builder: adds a series.
@@ -88,6 +95,15 @@ impl LinePlot {
             }
             check_finite(&what("x"), &s.x)?;
             check_finite(&what("y"), &s.y)?;
+            if self.x_scale == Scale::Log10 {
+                if let Some(i) = s.x.iter().position(|&v| v <= 0.0) {
+                    return Err(PlotError::NonPositiveOnLog {
+                        what: what("x"),
+                        index: i,
+                        value: s.x[i],
+                    });
+                }
+            }
             if self.y_scale == Scale::Log10 {
                 if let Some(i) = s.y.iter().position(|&v| v <= 0.0) {
                     return Err(PlotError::NonPositiveOnLog {
@@ -152,14 +168,15 @@ impl Figure for LinePlot {
         }
         super::check_span("line plot x", x0, x1)?;
         super::check_span("line plot y", y0, y1)?;
-        let xa = Axis::padded(x0, x1, 0.0, Scale::Linear);
+        let xlog = self.x_scale == Scale::Log10;
+        let xa = Axis::padded(x0, x1, if xlog { 0.05 } else { 0.0 }, self.x_scale);
         let ya = Axis::padded(y0, y1, 0.05, self.y_scale);
         let fr = Frame::layout(
             area,
             &self.title,
             &self.x_label,
             &self.y_label,
-            Ticks::numeric(xa, 7),
+            Ticks::numeric(xa, if xlog { 10 } else { 7 }),
             Ticks::numeric(ya, if log { 10 } else { 6 }),
             0.0,
             true,

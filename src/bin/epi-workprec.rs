@@ -1,0 +1,365 @@
+//! Work-precision benchmark of the time-stepping methods (release mode; not a test).
+//!
+//! ```text
+//! cargo run --release -j1 --bin epi-workprec [-- [--quick] [--duration H] [--out DIR]]
+//! ```
+//! The relaxation scene (`[8,10,2,1]`, perturbation 0.25, no turnover, seed 1), run for `--duration` hours
+//! (default 0.5): a reference solution by RK4 at `dt = 0.001/64`, then every method at several `dt` (fixed
+//! steps) or tolerances (adaptive, on the event grid `dt = 0.01`), each timed (the fastest of repeated
+//! runs) and compared with the reference at the end time: max and RMS position error over the cells
+//! (periodic minimum image), and the error of mean |G|. Writes `workprec.csv` and `workprec.png` (error
+//! against wall time, log-log) into `--out` (default `out/workprec`), prints the table, the observed
+//! orders of the fixed-step methods, and the fastest method reaching 1e-3 and 1e-5 (max position error).
+//! `--quick`: 0.1 h and fewer points (a smoke run).
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use epithelium::integrate::Method;
+use epithelium::io::plot::{Figure, LinePlot, Scale, Series};
+use epithelium::io::vtk::write_atomic;
+use epithelium::scene::run::sample;
+use epithelium::{new_lattice, LatticeSize, Model, Params, Vec3};
+
+const USAGE: &str =
+    "usage: epi-workprec [--quick] [--duration H] [--out DIR] [--beta B] [--alpha A]";
+
+/// The paper's step.
+const DT_PAPER: f64 = 0.001;
+/// Event grid of the adaptive methods (the relaxation scene's sample interval).
+const DT_EVENTS_ADAPTIVE: f64 = 0.01;
+
+struct Run {
+    method: &'static str,
+    /// `dt` for the fixed-step methods, the tolerance for the adaptive ones.
+    knob: f64,
+    dt: f64,
+    force_evals: u64,
+    wall: f64,
+    max_err: f64,
+    rms_err: f64,
+    g_err: f64,
+}
+
+struct End {
+    pos: Vec<Vec3>,
+    cells: Vec<bool>,
+    mean_abs_g: f64,
+    lx: f64,
+    ly: f64,
+    force_evals: u64,
+}
+
+/// The model parameters (defaults but for `beta` and `alpha`, set by the command line).
+static LAW: std::sync::OnceLock<(f64, f64)> = std::sync::OnceLock::new();
+
+fn model(dt: f64, method: Method) -> Result<Model, String> {
+    let (beta, alpha) = *LAW.get_or_init(|| (4.0, 1.01));
+    let p = Params {
+        dt,
+        beta,
+        alpha,
+        ..Params::default()
+    };
+    let size = LatticeSize {
+        nx: 8,
+        ny: 10,
+        nz: 2,
+        ng: 1,
+    };
+    let t = new_lattice(size, [0.25; 3], p, 1).map_err(|e| e.to_string())?;
+    let mut m = Model::new(t).map_err(|e| e.to_string())?;
+    m.set_method(method).map_err(|e| e.to_string())?;
+    Ok(m)
+}
+
+/// Runs to `duration`; returns the end state and the stepping wall time (s).
+fn run(dt: f64, method: Method, duration: f64) -> Result<(End, f64), String> {
+    let mut m = model(dt, method)?;
+    let steps = (duration / dt).round() as u64;
+    let t0 = Instant::now();
+    m.step(steps)
+        .map_err(|e| format!("{} dt {dt}: {e}", method.name()))?;
+    let wall = t0.elapsed().as_secs_f64();
+    let s = sample(&mut m).map_err(|e| e.to_string())?;
+    let bx = m.tissue().periodic_box();
+    Ok((
+        End {
+            pos: m.tissue().positions().to_vec(),
+            cells: m.tissue().kinds().iter().map(|k| k.is_cell()).collect(),
+            mean_abs_g: s.mean_abs_g,
+            lx: bx.lx,
+            ly: bx.ly,
+            force_evals: m.force_evaluations(),
+        },
+        wall,
+    ))
+}
+
+/// The fastest of repeated runs (at least `min_reps`, until `budget` s of stepping).
+fn timed(dt: f64, method: Method, duration: f64, budget: f64) -> Result<(End, f64), String> {
+    let (end, mut best) = run(dt, method, duration)?;
+    let (mut total, mut reps) = (best, 1);
+    while total < budget && reps < 5 {
+        let (_, w) = run(dt, method, duration)?;
+        best = best.min(w);
+        total += w;
+        reps += 1;
+    }
+    Ok((end, best))
+}
+
+/// (max, RMS) of the minimum-image distance between the cells of `a` and `b`.
+fn position_error(a: &End, b: &End) -> (f64, f64) {
+    let (mut max, mut sum, mut n) = (0.0f64, 0.0, 0usize);
+    for i in 0..a.pos.len() {
+        if !a.cells[i] {
+            continue;
+        }
+        let mut d = [0.0; 3];
+        for k in 0..3 {
+            d[k] = a.pos[i][k] - b.pos[i][k];
+        }
+        d[0] -= a.lx * (d[0] / a.lx).round();
+        d[1] -= a.ly * (d[1] / a.ly).round();
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        max = max.max(r2.sqrt());
+        sum += r2;
+        n += 1;
+    }
+    (max, (sum / n.max(1) as f64).sqrt())
+}
+
+fn main() -> ExitCode {
+    match real_main() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("epi-workprec: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn real_main() -> Result<(), String> {
+    let mut quick = false;
+    let mut law = (4.0, 1.01);
+    let mut duration = None;
+    let mut out = PathBuf::from("out/workprec");
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--quick" => quick = true,
+            "--duration" => {
+                let v: f64 = args
+                    .next()
+                    .and_then(|v| v.parse().ok())
+                    .ok_or(format!("--duration needs a number of hours\n{USAGE}"))?;
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(format!("--duration {v} must be > 0\n{USAGE}"));
+                }
+                duration = Some(v);
+            }
+            "--beta" | "--alpha" => {
+                let v: f64 = args
+                    .next()
+                    .and_then(|v| v.parse().ok())
+                    .ok_or(format!("{a} needs a number\n{USAGE}"))?;
+                if a == "--beta" {
+                    law.0 = v;
+                } else {
+                    law.1 = v;
+                }
+            }
+            "--out" => {
+                out = PathBuf::from(
+                    args.next()
+                        .ok_or(format!("--out needs a folder\n{USAGE}"))?,
+                )
+            }
+            other => return Err(format!("unknown argument `{other}`\n{USAGE}")),
+        }
+    }
+    LAW.set(law)
+        .map_err(|_| "parameters set twice".to_string())?;
+    let duration = duration.unwrap_or(if quick { 0.1 } else { 0.5 });
+    let budget = if quick { 0.0 } else { 0.3 };
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    println!(
+        "epi-workprec: relaxation [8,10,2,1], perturbation 0.25, no turnover, seed 1, {duration} h, \
+         beta = {}, alpha = {}; {cores} core(s) available, one thread used",
+        law.0, law.1
+    );
+    std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let t0 = Instant::now();
+    let ref_dt = DT_PAPER / 64.0;
+    let (reference, ref_wall) = run(ref_dt, Method::Rk4, duration)?;
+    // The reference's own error, estimated against RK4 at twice its step.
+    let (coarser, _) = run(2.0 * ref_dt, Method::Rk4, duration)?;
+    let (ref_self, _) = position_error(&coarser, &reference);
+    println!(
+        "reference: rk4 at dt = {ref_dt:.4e} h ({} force evaluations, {ref_wall:.1} s); \
+         |rk4(dt_ref) - rk4(2 dt_ref)| = {ref_self:.2e} CD (max), mean |G| = {:.6e}",
+        reference.force_evals, reference.mean_abs_g
+    );
+
+    let fixed = |v: &[f64]| v.to_vec();
+    let plans: Vec<(&'static str, Vec<f64>)> = if quick {
+        vec![
+            ("euler", fixed(&[0.002, 0.001, 0.0005])),
+            ("heun", fixed(&[0.004, 0.002, 0.001])),
+            ("rk4", fixed(&[0.01, 0.005, 0.0025])),
+            ("bs32", fixed(&[1e-4, 1e-6])),
+            ("capped_euler", fixed(&[1e-3, 1e-4])),
+        ]
+    } else {
+        vec![
+            (
+                "euler",
+                fixed(&[0.004, 0.002, 0.001, 0.0005, 0.00025, 0.000125]),
+            ),
+            ("heun", fixed(&[0.01, 0.005, 0.0025, 0.00125, 0.000625])),
+            ("rk4", fixed(&[0.01, 0.005, 0.0025, 0.00125, 0.000625])),
+            ("bs32", fixed(&[1e-2, 1e-3, 1e-4, 1e-5, 1e-6])),
+            ("capped_euler", fixed(&[3e-3, 1e-3, 3e-4, 1e-4, 3e-5])),
+        ]
+    };
+    let mut runs = Vec::new();
+    for (name, knobs) in &plans {
+        for &knob in knobs {
+            let (dt, method) = match *name {
+                "euler" | "heun" | "rk4" => (knob, Method::parse(name, 0.0)),
+                _ => (DT_EVENTS_ADAPTIVE, Method::parse(name, knob)),
+            };
+            let method = method.map_err(|e| e.to_string())?;
+            let r = match timed(dt, method, duration, budget) {
+                Ok(r) => r,
+                Err(e) => {
+                    println!("  {name:<12} {knob:>10.3e}: refused ({e})");
+                    continue;
+                }
+            };
+            let (end, wall) = r;
+            let (max_err, rms_err) = position_error(&end, &reference);
+            runs.push(Run {
+                method: name,
+                knob,
+                dt,
+                force_evals: end.force_evals,
+                wall,
+                max_err,
+                rms_err,
+                g_err: (end.mean_abs_g - reference.mean_abs_g).abs(),
+            });
+        }
+    }
+
+    let mut csv =
+        String::from("method,knob,dt,force_evaluations,wall_s,max_err,rms_err,mean_abs_G_err\n");
+    println!(
+        "\n{:<13} {:>10} {:>9} {:>9} {:>10} {:>10} {:>10} {:>10}",
+        "method", "dt|tol", "event dt", "f-evals", "wall (s)", "max err", "RMS err", "|G| err"
+    );
+    for r in &runs {
+        let _ = writeln!(
+            csv,
+            "{},{:e},{:e},{},{:e},{:e},{:e},{:e}",
+            r.method, r.knob, r.dt, r.force_evals, r.wall, r.max_err, r.rms_err, r.g_err
+        );
+        println!(
+            "{:<13} {:>10.3e} {:>9.1e} {:>9} {:>10.4} {:>10.3e} {:>10.3e} {:>10.3e}",
+            r.method, r.knob, r.dt, r.force_evals, r.wall, r.max_err, r.rms_err, r.g_err
+        );
+    }
+    write_atomic(&out.join("workprec.csv"), csv.as_bytes()).map_err(|e| e.to_string())?;
+
+    println!("\nobserved order (max position error between successive dt of a fixed-step method):");
+    for name in ["euler", "heun", "rk4"] {
+        let rs: Vec<&Run> = runs.iter().filter(|r| r.method == name).collect();
+        let orders: Vec<String> = rs
+            .windows(2)
+            .map(|w| {
+                let p = (w[0].max_err / w[1].max_err).ln() / (w[0].dt / w[1].dt).ln();
+                format!("{p:.2}")
+            })
+            .collect();
+        println!("  {name:<6} {}", orders.join(", "));
+    }
+
+    let euler_paper = runs
+        .iter()
+        .find(|r| r.method == "euler" && r.knob == DT_PAPER);
+    println!("\nfastest run reaching a max position error (vs forward Euler at dt = 0.001):");
+    println!(
+        "{:<8} {:<24} {:>10} {:>10} {:>22} {:>26}",
+        "target", "fastest", "wall (s)", "max err", "ratio vs euler 0.001", "fastest euler (ratio)"
+    );
+    for target in [1e-3, 1e-5] {
+        let best = runs
+            .iter()
+            .filter(|r| r.max_err <= target)
+            .min_by(|a, b| a.wall.total_cmp(&b.wall));
+        let best_euler = runs
+            .iter()
+            .filter(|r| r.method == "euler" && r.max_err <= target)
+            .min_by(|a, b| a.wall.total_cmp(&b.wall));
+        match best {
+            Some(b) => {
+                let ratio = euler_paper
+                    .map(|e| format!("{:.2}x faster", e.wall / b.wall))
+                    .unwrap_or_else(|| "-".into());
+                let fe = best_euler
+                    .map(|e| format!("dt {:.2e}: {:.2}x", e.knob, e.wall / b.wall))
+                    .unwrap_or_else(|| "none reaches it".into());
+                println!(
+                    "{target:<8.0e} {:<24} {:>10.4} {:>10.2e} {:>22} {:>26}",
+                    format!("{} {:.2e}", b.method, b.knob),
+                    b.wall,
+                    b.max_err,
+                    ratio,
+                    fe
+                );
+            }
+            None => println!("{target:<8.0e} no run reaches it"),
+        }
+    }
+    if let Some(e) = euler_paper {
+        println!(
+            "forward Euler at dt = 0.001: {:.4} s, max error {:.2e} CD, RMS {:.2e}, |G| error {:.2e}",
+            e.wall, e.max_err, e.rms_err, e.g_err
+        );
+    }
+
+    let mut plot = LinePlot::new(
+        &format!("Work-precision, relaxation {duration} h"),
+        "wall time (s)",
+        "max position error (CD)",
+    )
+    .x_scale(Scale::Log10)
+    .y_scale(Scale::Log10);
+    for (name, _) in &plans {
+        let rs: Vec<&Run> = runs
+            .iter()
+            .filter(|r| r.method == *name && r.max_err > 0.0 && r.wall > 0.0)
+            .collect();
+        if rs.is_empty() {
+            continue;
+        }
+        plot = plot.series(Series::new(
+            name,
+            rs.iter().map(|r| r.wall).collect(),
+            rs.iter().map(|r| r.max_err).collect(),
+        ));
+    }
+    plot.save_png(out.join("workprec.png"), 900, 650)
+        .map_err(|e| e.to_string())?;
+    println!(
+        "\nwrote {}/workprec.csv and workprec.png in {:.0} s",
+        out.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
