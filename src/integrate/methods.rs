@@ -12,7 +12,10 @@
 //!
 //! Whatever the method, a step that fails (a callback fails, a force or a position is not finite, a node
 //! would move more than the displacement bound in one (sub-)step, the adaptive step size underflows) is
-//! undone as a whole: the tissue is exactly as it was before that event step.
+//! undone as a whole: the tissue is exactly as it was before that event step, connectivity and event
+//! counts included. (Forward Euler, unchanged, keeps the connectivity it refreshed at the unchanged
+//! positions and counts that refresh; the positions, time and ages are restored, and stepping on gives
+//! bit for bit what an uninterrupted run gives.)
 
 use crate::delaunay::UpdateOutcome;
 use crate::error::{Error, Result};
@@ -234,11 +237,9 @@ impl Model {
     /// of `dt` (Heun, RK4) or adaptive sub-steps filling `dt`, then time. Undone as a whole on error.
     pub(crate) fn move_nodes_method(&mut self) -> Result<()> {
         let positions0 = self.tissue.positions().to_vec();
-        let snapshot = matches!(
-            self.method,
-            Method::Bs32 { .. } | Method::CappedEuler { .. }
-        )
-        .then(|| (self.conn.clone(), self.events, self.conn_stale));
+        // Unlike forward Euler (whose refused step keeps the connectivity refreshed at the unchanged
+        // positions), these methods restore the connectivity and the event counts exactly.
+        let snapshot = (self.conn.clone(), self.events, self.conn_stale);
         let mut w = std::mem::take(&mut self.rk);
         let r = self.update_connectivity().and_then(|_| match self.method {
             Method::Euler => unreachable!("forward Euler runs in move_nodes"),
@@ -255,11 +256,7 @@ impl Model {
             }
             Err(e) => {
                 self.tissue.positions_mut().copy_from_slice(&positions0);
-                if let Some((c, ev, stale)) = snapshot {
-                    self.conn = c;
-                    self.events = ev;
-                    self.conn_stale = stale;
-                }
+                (self.conn, self.events, self.conn_stale) = snapshot;
                 Err(e)
             }
         }
