@@ -189,9 +189,16 @@ typedef struct {
    */
   double z_gap;
   /**
+   * Smoothing `delta` (rad) of the bending potential: 0, the default, is the paper's `|G_j|^alpha`;
+   * `delta > 0` selects the *smoothed bending potential* `(G_j^2 + delta^2)^(alpha/2)`, differentiable at
+   * `G_j = 0` (a flat vertex then holds the energy `beta delta^alpha`). Not the paper's model: an option
+   * that must be named. (Added in the first reserved slot: the layout of ABI version 1 is unchanged.)
+   */
+  double bending_delta;
+  /**
    * Reserved for parameters of later ABI-compatible versions; must be zero.
    */
-  double reserved[24];
+  double reserved[23];
 } epi_params;
 
 /**

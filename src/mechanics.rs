@@ -69,12 +69,19 @@ pub fn spring_params(p: &Params) -> SpringParams {
     }
 }
 
-/// Bending parameters from the model parameters (the paper's power law).
+/// Bending parameters from the model parameters: the paper's power law `|G|^alpha`, or the smoothed
+/// bending potential `(G^2 + delta^2)^(alpha/2)` when `bending_delta = delta > 0`.
 pub fn bending_params(p: &Params) -> BendingParams {
     BendingParams {
         beta: p.beta,
         alpha: p.alpha,
-        law: BendingLaw::Power,
+        law: if p.bending_delta > 0.0 {
+            BendingLaw::Smoothed {
+                delta: p.bending_delta,
+            }
+        } else {
+            BendingLaw::Power
+        },
     }
 }
 

@@ -53,8 +53,13 @@ pub struct Params {
     /// Height of the empty gap that closes the slab in z for the triangulation only (CD); edges across it
     /// are longer than the gap, so no force reads them. Must exceed `cutoff`.
     pub z_gap: f64,
+    /// Smoothing `delta` (rad) of the bending potential: 0, the default, is the paper's `|G_j|^alpha`;
+    /// `delta > 0` selects the *smoothed bending potential* `(G_j^2 + delta^2)^(alpha/2)`, differentiable at
+    /// `G_j = 0` (a flat vertex then holds the energy `beta delta^alpha`). Not the paper's model: an option
+    /// that must be named. (Added in the first reserved slot: the layout of ABI version 1 is unchanged.)
+    pub bending_delta: f64,
     /// Reserved for parameters of later ABI-compatible versions; must be zero.
-    pub reserved: [f64; 24],
+    pub reserved: [f64; 23],
 }
 
 /// The paper's and MODEL.md's values.
@@ -80,7 +85,8 @@ pub const DEFAULT_PARAMS: Params = Params {
     proliferative_half_width: 1.5,
     migratory_half_width: 5.5,
     z_gap: 3.0,
-    reserved: [0.0; 24],
+    bending_delta: 0.0,
+    reserved: [0.0; 23],
 };
 
 impl Default for Params {
@@ -135,6 +141,7 @@ const FIELDS: &[Field] = fields![
     proliferative_half_width: NonNegative,
     migratory_half_width: NonNegative,
     z_gap: Positive,
+    bending_delta: NonNegative,
 ];
 
 impl Params {

@@ -453,3 +453,64 @@ fn stages_see_user_forces_at_their_own_time() {
         "RK4 with stage times: error {err} (want {want})"
     );
 }
+
+#[test]
+fn smoothed_bending_potential_is_named_and_off_by_default() {
+    let delta_params = |delta: f64| Params {
+        bending_delta: delta,
+        ..Params::default()
+    };
+    assert_eq!(Params::default().bending_delta, 0.0);
+    assert!(Params::default().set("bending_delta", -1e-3).is_err());
+    // Flat lattice: G_j = 0 everywhere, so every surface vertex holds beta delta^alpha, and no force.
+    let delta = 0.05;
+    let mut m = lattice([8, 10, 2, 1], [0.0; 3], delta_params(delta), 1);
+    let e = m.energies().unwrap();
+    let p = *m.tissue().params();
+    let want = 80.0 * p.beta * delta.powf(p.alpha);
+    assert!(
+        (e.bending - want).abs() < 1e-9 * want,
+        "flat energy {} against {want}",
+        e.bending
+    );
+    let mut f = vec![[0.0; 3]; m.len()];
+    m.forces(&mut f).unwrap();
+    assert!(f.iter().flatten().all(|v| v.abs() < 1e-9));
+    // On a perturbed tissue: -grad U by central differences, at a node of the epithelium.
+    let mut m = lattice([8, 10, 2, 1], [0.1; 3], delta_params(delta), 2);
+    let mut f = vec![[0.0; 3]; m.len()];
+    m.forces(&mut f).unwrap();
+    let i = m
+        .tissue()
+        .kinds()
+        .iter()
+        .position(|k| *k == epithelium::Kind::Epithelial)
+        .unwrap();
+    let r0 = m.tissue().positions().to_vec();
+    let h = 1e-6;
+    for d in 0..3 {
+        let mut u = [0.0; 2];
+        for (s, sign) in [1.0, -1.0].iter().enumerate() {
+            let mut r = r0.clone();
+            r[i][d] += sign * h;
+            m.set_positions(&r).unwrap();
+            let e = m.energies().unwrap();
+            u[s] = e.spring + e.bending;
+        }
+        let fd = -(u[0] - u[1]) / (2.0 * h);
+        assert!(
+            (fd - f[i][d]).abs() < 1e-5 * (1.0 + fd.abs()),
+            "axis {d}: force {} against -dU/dx {fd}",
+            f[i][d]
+        );
+    }
+    m.set_positions(&r0).unwrap();
+    // It changes the motion, and smoothly: stepping stays finite.
+    let run = |delta: f64| {
+        let mut m = lattice([8, 10, 2, 1], [0.25; 3], delta_params(delta), 1);
+        m.step(100).unwrap();
+        m.tissue().positions().to_vec()
+    };
+    let (a, b) = (run(0.0), run(delta));
+    assert!(max_diff(&a, &b) > 1e-6);
+}

@@ -10,7 +10,8 @@
 //! (periodic minimum image), and the error of mean |G|. Writes `workprec.csv` and `workprec.png` (error
 //! against wall time, log-log) into `--out` (default `out/workprec`), prints the table, the observed
 //! orders of the fixed-step methods, and the fastest method reaching 1e-3 and 1e-5 (max position error).
-//! `--quick`: 0.1 h and fewer points (a smoke run).
+//! `--quick`: 0.1 h and fewer points (a smoke run). `--beta`, `--alpha`, `--delta` change the bending
+//! parameters (`--beta 0`: springs only; `--delta D`: the smoothed bending potential).
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -24,7 +25,7 @@ use epithelium::scene::run::sample;
 use epithelium::{new_lattice, LatticeSize, Model, Params, Vec3};
 
 const USAGE: &str =
-    "usage: epi-workprec [--quick] [--duration H] [--out DIR] [--beta B] [--alpha A]";
+    "usage: epi-workprec [--quick] [--duration H] [--out DIR] [--beta B] [--alpha A] [--delta D]";
 
 /// The paper's step.
 const DT_PAPER: f64 = 0.001;
@@ -53,14 +54,15 @@ struct End {
 }
 
 /// The model parameters (defaults but for `beta` and `alpha`, set by the command line).
-static LAW: std::sync::OnceLock<(f64, f64)> = std::sync::OnceLock::new();
+static LAW: std::sync::OnceLock<(f64, f64, f64)> = std::sync::OnceLock::new();
 
 fn model(dt: f64, method: Method) -> Result<Model, String> {
-    let (beta, alpha) = *LAW.get_or_init(|| (4.0, 1.01));
+    let (beta, alpha, bending_delta) = *LAW.get_or_init(|| (4.0, 1.01, 0.0));
     let p = Params {
         dt,
         beta,
         alpha,
+        bending_delta,
         ..Params::default()
     };
     let size = LatticeSize {
@@ -144,7 +146,7 @@ fn main() -> ExitCode {
 
 fn real_main() -> Result<(), String> {
     let mut quick = false;
-    let mut law = (4.0, 1.01);
+    let mut law = (4.0, 1.01, 0.0);
     let mut duration = None;
     let mut out = PathBuf::from("out/workprec");
     let mut args = std::env::args().skip(1);
@@ -161,15 +163,15 @@ fn real_main() -> Result<(), String> {
                 }
                 duration = Some(v);
             }
-            "--beta" | "--alpha" => {
+            "--beta" | "--alpha" | "--delta" => {
                 let v: f64 = args
                     .next()
                     .and_then(|v| v.parse().ok())
                     .ok_or(format!("{a} needs a number\n{USAGE}"))?;
-                if a == "--beta" {
-                    law.0 = v;
-                } else {
-                    law.1 = v;
+                match a.as_str() {
+                    "--beta" => law.0 = v,
+                    "--alpha" => law.1 = v,
+                    _ => law.2 = v,
                 }
             }
             "--out" => {
@@ -190,8 +192,8 @@ fn real_main() -> Result<(), String> {
         .unwrap_or(1);
     println!(
         "epi-workprec: relaxation [8,10,2,1], perturbation 0.25, no turnover, seed 1, {duration} h, \
-         beta = {}, alpha = {}; {cores} core(s) available, one thread used",
-        law.0, law.1
+         beta = {}, alpha = {}, bending_delta = {}; {cores} core(s) available, one thread used",
+        law.0, law.1, law.2
     );
     std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
     let t0 = Instant::now();
@@ -199,11 +201,15 @@ fn real_main() -> Result<(), String> {
     let (reference, ref_wall) = run(ref_dt, Method::Rk4, duration)?;
     // The reference's own error, estimated against RK4 at twice its step.
     let (coarser, _) = run(2.0 * ref_dt, Method::Rk4, duration)?;
-    let (ref_self, _) = position_error(&coarser, &reference);
+    let (ref_max, ref_rms) = position_error(&coarser, &reference);
+    let ref_g = (coarser.mean_abs_g - reference.mean_abs_g).abs();
     println!(
-        "reference: rk4 at dt = {ref_dt:.4e} h ({} force evaluations, {ref_wall:.1} s); \
-         |rk4(dt_ref) - rk4(2 dt_ref)| = {ref_self:.2e} CD (max), mean |G| = {:.6e}",
+        "reference: rk4 at dt = {ref_dt:.4e} h ({} force evaluations, {ref_wall:.1} s), mean |G| = {:.6e}",
         reference.force_evals, reference.mean_abs_g
+    );
+    println!(
+        "reference's own error, |rk4(dt_ref) - rk4(2 dt_ref)|: max {ref_max:.2e} CD, RMS {ref_rms:.2e} CD, \
+         mean |G| {ref_g:.2e} (errors below these are not resolved)"
     );
 
     let fixed = |v: &[f64]| v.to_vec();
@@ -223,8 +229,8 @@ fn real_main() -> Result<(), String> {
             ),
             ("heun", fixed(&[0.01, 0.005, 0.0025, 0.00125, 0.000625])),
             ("rk4", fixed(&[0.01, 0.005, 0.0025, 0.00125, 0.000625])),
-            ("bs32", fixed(&[1e-2, 1e-3, 1e-4, 1e-5, 1e-6])),
-            ("capped_euler", fixed(&[3e-3, 1e-3, 3e-4, 1e-4, 3e-5])),
+            ("bs32", fixed(&[1e-2, 1e-3, 1e-4, 3e-5, 1e-5])),
+            ("capped_euler", fixed(&[3e-3, 1e-3, 3e-4, 1e-4])),
         ]
     };
     let mut runs = Vec::new();
@@ -276,61 +282,104 @@ fn real_main() -> Result<(), String> {
     }
     write_atomic(&out.join("workprec.csv"), csv.as_bytes()).map_err(|e| e.to_string())?;
 
-    println!("\nobserved order (max position error between successive dt of a fixed-step method):");
+    println!(
+        "\nobserved order of the fixed-step methods: successive dt pairs (max position error), and the \
+         least-squares slope of log(error) on log(dt) over dt <= 2.5e-3 (max, RMS, mean |G|):"
+    );
     for name in ["euler", "heun", "rk4"] {
         let rs: Vec<&Run> = runs.iter().filter(|r| r.method == name).collect();
-        let orders: Vec<String> = rs
+        let pairs: Vec<String> = rs
             .windows(2)
             .map(|w| {
                 let p = (w[0].max_err / w[1].max_err).ln() / (w[0].dt / w[1].dt).ln();
                 format!("{p:.2}")
             })
             .collect();
-        println!("  {name:<6} {}", orders.join(", "));
+        let fine: Vec<&&Run> = rs
+            .iter()
+            .filter(|r| r.dt <= 2.5e-3 * (1.0 + 1e-9))
+            .collect();
+        let slope = |f: fn(&Run) -> f64| {
+            let pts: Vec<(f64, f64)> = fine.iter().map(|r| (r.dt.ln(), f(r).ln())).collect();
+            let n = pts.len() as f64;
+            let (mx, my) = (
+                pts.iter().map(|p| p.0).sum::<f64>() / n,
+                pts.iter().map(|p| p.1).sum::<f64>() / n,
+            );
+            let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+            let sxx: f64 = pts.iter().map(|p| (p.0 - mx) * (p.0 - mx)).sum();
+            sxy / sxx
+        };
+        println!(
+            "  {name:<6} pairs {}; fitted {:.2} (max), {:.2} (RMS), {:.2} (mean |G|) over {} runs",
+            pairs.join(", "),
+            slope(|r| r.max_err),
+            slope(|r| r.rms_err),
+            slope(|r| r.g_err),
+            fine.len()
+        );
     }
 
     let euler_paper = runs
         .iter()
         .find(|r| r.method == "euler" && r.knob == DT_PAPER);
-    println!("\nfastest run reaching a max position error (vs forward Euler at dt = 0.001):");
-    println!(
-        "{:<8} {:<24} {:>10} {:>10} {:>22} {:>26}",
-        "target", "fastest", "wall (s)", "max err", "ratio vs euler 0.001", "fastest euler (ratio)"
-    );
-    for target in [1e-3, 1e-5] {
-        let best = runs
-            .iter()
-            .filter(|r| r.max_err <= target)
-            .min_by(|a, b| a.wall.total_cmp(&b.wall));
-        let best_euler = runs
-            .iter()
-            .filter(|r| r.method == "euler" && r.max_err <= target)
-            .min_by(|a, b| a.wall.total_cmp(&b.wall));
-        match best {
-            Some(b) => {
-                let ratio = euler_paper
-                    .map(|e| format!("{:.2}x faster", e.wall / b.wall))
-                    .unwrap_or_else(|| "-".into());
-                let fe = best_euler
-                    .map(|e| format!("dt {:.2e}: {:.2}x", e.knob, e.wall / b.wall))
-                    .unwrap_or_else(|| "none reaches it".into());
-                println!(
-                    "{target:<8.0e} {:<24} {:>10.4} {:>10.2e} {:>22} {:>26}",
-                    format!("{} {:.2e}", b.method, b.knob),
-                    b.wall,
-                    b.max_err,
-                    ratio,
-                    fe
-                );
-            }
-            None => println!("{target:<8.0e} no run reaches it"),
-        }
-    }
     if let Some(e) = euler_paper {
         println!(
-            "forward Euler at dt = 0.001: {:.4} s, max error {:.2e} CD, RMS {:.2e}, |G| error {:.2e}",
+            "\nforward Euler at dt = 0.001: {:.4} s, max error {:.2e} CD, RMS {:.2e} CD, |G| error {:.2e}",
             e.wall, e.max_err, e.rms_err, e.g_err
         );
+    }
+    println!(
+        "\nfastest run reaching each accuracy, with every finer run of its method (time ratio against \
+         forward Euler at dt = 0.001):\n"
+    );
+    println!("| error measure | target | fastest run | wall (s) | its error | Euler dt=0.001 / fastest | fastest Euler run |");
+    println!("|---|---|---|---|---|---|---|");
+    type Metric = fn(&Run) -> f64;
+    let metrics: [(&str, Metric, f64); 3] = [
+        ("max position (CD)", |r| r.max_err, ref_max),
+        ("RMS position (CD)", |r| r.rms_err, ref_rms),
+        ("mean abs G", |r| r.g_err, ref_g),
+    ];
+    for (what, metric, floor) in metrics {
+        for target in [1e-3, 1e-5] {
+            if target < floor {
+                println!(
+                    "| {what} | {target:.0e} | not measurable: the reference's own error is {floor:.1e} | | | | |"
+                );
+                continue;
+            }
+            // A run reaches the target when it and every finer run of its method do (errors of this
+            // non-smooth model are not monotone in dt: a lucky coarse run does not count).
+            let reaches = |r: &Run| {
+                runs.iter()
+                    .filter(|q| q.method == r.method && q.knob <= r.knob)
+                    .all(|q| metric(q) <= target)
+            };
+            let fastest = |euler_only: bool| {
+                runs.iter()
+                    .filter(|r| reaches(r) && (!euler_only || r.method == "euler"))
+                    .min_by(|a, b| a.wall.total_cmp(&b.wall))
+            };
+            match fastest(false) {
+                Some(b) => {
+                    let ratio = euler_paper
+                        .map(|e| format!("{:.2}", e.wall / b.wall))
+                        .unwrap_or_else(|| "-".into());
+                    let fe = fastest(true)
+                        .map(|e| format!("dt {:.2e}, {:.3} s", e.knob, e.wall))
+                        .unwrap_or_else(|| "none reaches it".into());
+                    println!(
+                        "| {what} | {target:.0e} | {} {:.2e} | {:.3} | {:.2e} | {ratio} | {fe} |",
+                        b.method,
+                        b.knob,
+                        b.wall,
+                        metric(b)
+                    );
+                }
+                None => println!("| {what} | {target:.0e} | no run reaches it | | | | |"),
+            }
+        }
     }
 
     let mut plot = LinePlot::new(
@@ -352,6 +401,16 @@ fn real_main() -> Result<(), String> {
             name,
             rs.iter().map(|r| r.wall).collect(),
             rs.iter().map(|r| r.max_err).collect(),
+        ));
+    }
+    let (w0, w1) = runs.iter().fold((f64::MAX, 0.0f64), |(a, b), r| {
+        (a.min(r.wall), b.max(r.wall))
+    });
+    if ref_max > 0.0 && w1 > w0 {
+        plot = plot.series(Series::new(
+            "reference's own error",
+            vec![w0, w1],
+            vec![ref_max, ref_max],
         ));
     }
     plot.save_png(out.join("workprec.png"), 900, 650)

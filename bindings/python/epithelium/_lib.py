@@ -91,7 +91,7 @@ class LibraryError(ImportError):
 
 
 class _Params(Structure):
-    """``epi_params`` of ABI version 1 (20 named doubles and 24 reserved ones)."""
+    """``epi_params`` of ABI version 1 (21 named doubles and 23 reserved ones)."""
 
     _fields_ = [
         (name, c_double)
@@ -116,8 +116,9 @@ class _Params(Structure):
             "proliferative_half_width",
             "migratory_half_width",
             "z_gap",
+            "bending_delta",
         )
-    ] + [("reserved", c_double * 24)]
+    ] + [("reserved", c_double * 23)]
 
 
 class _Events(Structure):
@@ -183,6 +184,8 @@ _PROTOTYPES = {
     "epi_tissue_remove_force": (_S, [_T, c_uint32]),
     "epi_tissue_set_option": (_S, [_T, c_char_p, c_double]),
     "epi_tissue_get_option": (_S, [_T, c_char_p, _D]),
+    "epi_tissue_set_method": (_S, [_T, c_char_p, c_double]),
+    "epi_tissue_get_method": (_S, [_T, POINTER(c_char_p), _D]),
     "epi_tissue_states": (_S, [_T, POINTER(c_int32), c_size_t]),
     "epi_tissue_ages": (_S, [_T, _D, c_size_t]),
     "epi_tissue_events": (_S, [_T, POINTER(_Events)]),

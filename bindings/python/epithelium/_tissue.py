@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import ctypes
 import numbers
-from ctypes import byref, c_double, c_int32, c_size_t, c_uint32, c_uint64, c_void_p
+from ctypes import byref, c_char_p, c_double, c_int32, c_size_t, c_uint32, c_uint64, c_void_p
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -309,9 +309,10 @@ class Tissue:
     # -- stepping -------------------------------------------------------------------------------------
 
     def step(self, n: int = 1) -> None:
-        """Advances ``n`` forward-Euler steps of ``dt``, events included. When a step fails it is undone
-        (the steps before it are kept) and :class:`Error` is raised; when a user force raised, that
-        exception is re-raised instead (with the library's message as a note)."""
+        """Advances ``n`` steps of ``dt`` (forward Euler unless :meth:`set_method` chose another), events
+        included. When a step fails it is undone (the steps before it are kept) and :class:`Error` is
+        raised; when a user force raised, that exception is re-raised instead (with the library's message
+        as a note)."""
         f = "epi_tissue_step"
         h = self._handle(f)
         nsteps = _uint(n, "nsteps", f, 64)
@@ -388,6 +389,22 @@ class Tissue:
         v = c_double()
         _lib.check(self._lib.epi_tissue_get_option(h, _name(name, f), byref(v)))
         return v.value
+
+    def set_method(self, name: str, tolerance: float = 0.0) -> None:
+        """Sets the time-stepping method: "euler" (the default), "heun", "rk4" (tolerance 0), "bs32"
+        (error tolerance, CD) or "capped_euler" (displacement cap, CD) with a tolerance > 0."""
+        f = "epi_tissue_set_method"
+        h = self._handle(f)
+        _lib.check(self._lib.epi_tissue_set_method(h, _name(name, f), _float(tolerance, "tolerance", f)))
+
+    @property
+    def method(self) -> Tuple[str, float]:
+        """The time-stepping method's name and tolerance (0 for the fixed-step methods)."""
+        f = "epi_tissue_get_method"
+        h = self._handle(f)
+        name, tol = c_char_p(), c_double()
+        _lib.check(self._lib.epi_tissue_get_method(h, byref(name), byref(tol)))
+        return (name.value or b"").decode(), tol.value
 
     def events(self) -> Dict[str, int]:
         """Event counts since creation: divisions, apoptosis_onsets, apoptotic_removals,

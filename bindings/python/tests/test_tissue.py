@@ -124,7 +124,7 @@ def test_params_is_dict_like():
     p = epi.Params()
     names = epi.param_names()
     assert list(p) == names == p.keys()
-    assert len(p) == len(names) == 20
+    assert len(p) == len(names) == 21
     for n in ("k", "p_same", "p_diff", "nu", "cutoff", "k_ghost", "alpha", "beta", "dt", "division_separation"):
         assert n in p
     assert "bogus" not in p and 3 not in p
@@ -208,3 +208,19 @@ def test_context_manager_and_del_free_the_handle():
     assert r() is None  # no reference cycle through the callback keeps a tissue alive
     with pytest.raises(TypeError):
         epi.Tissue(None)
+
+
+def test_methods_by_name_and_refusals(resting):
+    assert resting.method == ("euler", 0.0)
+    resting.set_method("bs32", 1e-5)
+    assert resting.method == ("bs32", 1e-5)
+    with pytest.raises(epi.Error, match='unknown method "rk5"'):
+        resting.set_method("rk5")
+    with pytest.raises(epi.Error, match="must be finite and > 0"):
+        resting.set_method("capped_euler", float("nan"))
+    assert resting.method == ("bs32", 1e-5)
+    x0 = resting.positions
+    resting.set_method("rk4")
+    resting.step(3)
+    # The exact lattice feels no force: RK4 keeps it at rest as Euler does.
+    assert np.abs(resting.positions - x0).max() < 1e-12 and resting.time == pytest.approx(0.003)
