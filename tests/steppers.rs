@@ -514,3 +514,32 @@ fn smoothed_bending_potential_is_named_and_off_by_default() {
     let (a, b) = (run(0.0), run(delta));
     assert!(max_diff(&a, &b) > 1e-6);
 }
+
+#[test]
+fn checkpoints_resume_every_method_bit_for_bit() {
+    for method in [
+        Method::Heun,
+        Method::Rk4,
+        Method::Bs32 { tolerance: 1e-3 },
+        Method::CappedEuler { tolerance: 1e-2 },
+    ] {
+        let make = || {
+            let mut m = lattice([8, 10, 2, 1], [0.25; 3], with_dt(0.002), 6);
+            m.set_method(method).unwrap();
+            m.step(10).unwrap();
+            m
+        };
+        let mut whole = make();
+        whole.step(10).unwrap();
+        let (mut resumed, _) = Model::restore(&make().checkpoint(Vec::new())).unwrap();
+        // The method is not in the checkpoint: the caller (the scene runner) sets it again.
+        assert_eq!(resumed.method(), Method::Euler);
+        resumed.set_method(method).unwrap();
+        resumed.step(10).unwrap();
+        assert_eq!(
+            resumed.tissue().positions(),
+            whole.tissue().positions(),
+            "{method:?}"
+        );
+    }
+}

@@ -120,10 +120,8 @@ fn position_error(a: &End, b: &End) -> (f64, f64) {
         if !a.cells[i] {
             continue;
         }
-        let mut d = [0.0; 3];
-        for k in 0..3 {
-            d[k] = a.pos[i][k] - b.pos[i][k];
-        }
+        let (p, q) = (a.pos[i], b.pos[i]);
+        let mut d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
         d[0] -= a.lx * (d[0] / a.lx).round();
         d[1] -= a.ly * (d[1] / a.ly).round();
         let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
