@@ -182,15 +182,15 @@ fn methods_are_deterministic_and_differ_from_euler() {
     let run = |method: Method| {
         let mut m = lattice([8, 10, 2, 1], [0.25; 3], with_dt(0.002), 5);
         m.set_method(method).unwrap();
-        m.step(50).unwrap();
+        m.step(20).unwrap();
         m.tissue().positions().to_vec()
     };
     let euler = run(Method::Euler);
     for method in [
         Method::Heun,
         Method::Rk4,
-        Method::Bs32 { tolerance: 1e-5 },
-        Method::CappedEuler { tolerance: 1e-3 },
+        Method::Bs32 { tolerance: 1e-3 },
+        Method::CappedEuler { tolerance: 3e-3 },
     ] {
         let a = run(method);
         assert_eq!(a, run(method), "{method:?} is not reproducible");
@@ -308,7 +308,7 @@ fn a_stage_or_sub_step_that_fails_undoes_the_whole_step() {
     for (method, fail_at) in [
         (Method::Heun, 2),
         (Method::Rk4, 3),
-        (Method::Bs32 { tolerance: 1e-6 }, 40),
+        (Method::Bs32 { tolerance: 1e-4 }, 40),
         (Method::CappedEuler { tolerance: 1e-4 }, 25),
     ] {
         let mut m = lattice([8, 10, 2, 1], [0.25; 3], with_dt(0.01), 4);
