@@ -543,3 +543,100 @@ fn checkpoints_resume_every_method_bit_for_bit() {
         );
     }
 }
+
+#[test]
+fn events_stay_on_the_dt_grid_whatever_the_method() {
+    use epithelium::lifecycle::{Proliferation, Turnover};
+    use epithelium::model::StepOptions;
+    // Divisions and renewal onsets depend on the cycle clocks, ages and the random stream only (anoikis
+    // and density death off), so every method must make the same events in the same steps.
+    let run = |method: Method| {
+        let mut m = lattice([6, 6, 2, 1], [0.1; 3], with_dt(0.002), 9);
+        m.set_options(StepOptions {
+            turnover: Turnover {
+                proliferation: Proliferation::All,
+                renewal: true,
+                ..Turnover::default()
+            },
+            ..StepOptions::default()
+        })
+        .unwrap();
+        m.set_method(method).unwrap();
+        let mut log = Vec::new();
+        for _ in 0..30 {
+            m.step(20).unwrap();
+            let e = m.events();
+            log.push((m.tissue().steps(), e.divisions, e.apoptosis_onsets, m.len()));
+        }
+        log
+    };
+    let euler = run(Method::Euler);
+    let last = euler.last().unwrap();
+    assert!(last.1 > 0 && last.2 > 0, "no events to compare: {last:?}");
+    for method in [
+        Method::Heun,
+        Method::Rk4,
+        Method::CappedEuler { tolerance: 3e-3 },
+    ] {
+        assert_eq!(run(method), euler, "{method:?}");
+    }
+}
+
+#[test]
+fn pins_and_the_z_anchor_hold_for_every_method() {
+    use epithelium::model::StepOptions;
+    for method in [
+        Method::Heun,
+        Method::Rk4,
+        Method::Bs32 { tolerance: 1e-3 },
+        Method::CappedEuler { tolerance: 3e-3 },
+    ] {
+        // Pinned: epithelial z exactly at the pin height after every step.
+        let mut m = lattice([8, 10, 2, 1], [0.2; 3], with_dt(0.002), 3);
+        let z = m.mean_epithelial_height().unwrap();
+        m.set_options(StepOptions {
+            pin_height: Some(z),
+            ..StepOptions::default()
+        })
+        .unwrap();
+        m.set_method(method).unwrap();
+        m.step(10).unwrap();
+        let t = m.tissue();
+        assert!(t
+            .positions()
+            .iter()
+            .zip(t.kinds())
+            .filter(|(_, k)| **k == epithelium::Kind::Epithelial)
+            .all(|(r, _)| r[2] == z));
+        // z anchor: the mean z of the cells does not move (every stage removes the cells' mean z force),
+        // though a user force pushes every node up.
+        let mut m = lattice([8, 10, 2, 1], [0.2; 3], with_dt(0.002), 3);
+        m.set_options(StepOptions {
+            z_anchor: true,
+            ..StepOptions::default()
+        })
+        .unwrap();
+        m.set_method(method).unwrap();
+        // A net upward push (the model forces of the cells sum to zero by themselves).
+        m.add_force(Box::new(|pos, _, _, out| {
+            for (f, r) in out.iter_mut().zip(pos) {
+                f[2] = 1.0 + 0.5 * r[0].sin();
+            }
+            Ok(())
+        }));
+        let mean_z = |m: &Model| {
+            let t = m.tissue();
+            let (s, c) = t
+                .positions()
+                .iter()
+                .zip(t.kinds())
+                .filter(|(_, k)| k.is_cell())
+                .fold((0.0, 0.0), |(s, c), (r, _)| (s + r[2], c + 1.0));
+            s / c
+        };
+        let z0 = mean_z(&m);
+        m.step(10).unwrap();
+        let drift = (mean_z(&m) - z0).abs();
+        assert!(drift < 1e-12, "{method:?}: mean cell z moved {drift}");
+    }
+}
