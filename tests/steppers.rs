@@ -640,3 +640,58 @@ fn pins_and_the_z_anchor_hold_for_every_method() {
         assert!(drift < 1e-12, "{method:?}: mean cell z moved {drift}");
     }
 }
+
+#[test]
+fn a_scene_selects_the_method_and_resumes_with_it() {
+    use epithelium::scene::file::Scene;
+    use epithelium::scene::run::{build_model, run_realisation, Sample};
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenes/relaxation.toml"
+    ))
+    .unwrap();
+    let with = |method: &str| {
+        let t = text.replace(
+            "sample_every = 0.01",
+            &format!("sample_every = 0.01\n{method}"),
+        );
+        Scene::parse(&t, "relaxation.toml").unwrap()
+    };
+    let (euler, heun) = (with(""), with("method = \"heun\""));
+    assert_eq!(heun.method, Method::Heun);
+    let end = |s: &Scene, ck: Option<(&std::path::Path, u64, bool)>, duration: f64| {
+        let v = &s.variants[0];
+        run_realisation(s, v, 0, s.seed, duration, None, ck, |_| {})
+            .unwrap()
+            .samples
+    };
+    let a = end(&heun, None, 0.04);
+    let b = end(&euler, None, 0.04);
+    assert_ne!(a.last().unwrap().mean_abs_g, b.last().unwrap().mean_abs_g);
+    // The scene's run is the model's with that method, bit for bit.
+    let mut m = build_model(&heun, &heun.variants[0], heun.seed).unwrap();
+    assert_eq!(m.method(), Method::Heun);
+    m.step(40).unwrap();
+    assert_eq!(sample(&mut m).unwrap(), *a.last().unwrap());
+    // Checkpoint at 0.02 h, resume to 0.04 h: the method comes from the scene again, and the run goes on
+    // bit for bit. (Not the `repairs` counter: the restored connectivity is built afresh, so the first
+    // refresh after a resume has nothing to repair. Forward Euler does the same on this scene.)
+    let dir = std::env::temp_dir().join(format!("epithelium-steppers-ck-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let ck = dir.join("r0.ckpt");
+    end(&heun, Some((&ck, 10, false)), 0.03);
+    assert!(ck.exists());
+    let resumed = end(&heun, Some((&ck, 0, true)), 0.04);
+    let physics = |s: &[Sample]| -> Vec<Sample> {
+        s.iter()
+            .map(|x| {
+                let mut x = *x;
+                x.events.repairs = 0;
+                x
+            })
+            .collect()
+    };
+    assert_eq!(physics(&resumed), physics(&a));
+    let _ = std::fs::remove_dir_all(&dir);
+}
