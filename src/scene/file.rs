@@ -20,7 +20,8 @@
 //! [params]                      # any epi_params name, e.g. beta = 4.0
 //! [turnover]                    # proliferation = "off" | "all" | "by_region"; renewal, anoikis, density_death
 //! [constraints]                 # z_anchor = false, pin = false (fixed geometry)
-//! [variants.deformable]         # overrides: params = {...}, turnover = {...}, constraints = {...}
+//! [variants.deformable]         # overrides: params = {...}, turnover = {...}, constraints = {...},
+//!                               # method = "rk4", tolerance = ... (else run.method, run.tolerance)
 //! ```
 
 use std::collections::BTreeMap;
@@ -110,6 +111,10 @@ struct RawVariant {
     #[serde(default)]
     params: BTreeMap<String, f64>,
     #[serde(default)]
+    method: Option<String>,
+    #[serde(default)]
+    tolerance: Option<f64>,
+    #[serde(default)]
     turnover: RawTurnover,
     #[serde(default)]
     constraints: RawConstraints,
@@ -124,6 +129,8 @@ pub struct Variant {
     pub z_anchor: bool,
     /// Fixed geometry: epithelial z pinned at the initial mean epithelial height.
     pub pin: bool,
+    /// The time-stepping method: the variant's `method`/`tolerance`, else the scene's `run.method`.
+    pub method: Method,
 }
 
 /// A checked scene.
@@ -138,7 +145,8 @@ pub struct Scene {
     pub seed: u64,
     pub sample_every: f64,
     pub frame_every: f64,
-    /// The time-stepping method of every variant (`run.method`, `run.tolerance`); forward Euler by default.
+    /// The scene's time-stepping method (`run.method`, `run.tolerance`; forward Euler by default), the
+    /// default of every variant.
     pub method: Method,
     /// At least one; a scene without `[variants]` has one variant named after the scene.
     pub variants: Vec<Variant>,
@@ -175,6 +183,21 @@ fn apply_turnover(t: &mut Turnover, raw: &RawTurnover, ctx: &str) -> Result<()> 
         t.density_death = v;
     }
     Ok(())
+}
+
+/// `method` and `tolerance` keys over `base` (a tolerance alone retunes the base method).
+fn parse_method(
+    base: Method,
+    name: &Option<String>,
+    tolerance: Option<f64>,
+    ctx: &str,
+) -> Result<Method> {
+    match (name, tolerance) {
+        (None, None) => Ok(base),
+        (None, Some(t)) => Method::parse(base.name(), t),
+        (Some(m), t) => Method::parse(m, t.unwrap_or(0.0)),
+    }
+    .map_err(|e| Error::invalid(format!("{ctx}: {e}")))
 }
 
 fn positive(v: f64, key: &str, ctx: &str) -> Result<()> {
@@ -216,12 +239,12 @@ impl Scene {
                 "{ctx}: key `run.realisations` = 0 must be >= 1"
             )));
         }
-        let method = match (&raw.run.method, raw.run.tolerance) {
-            (None, None) => Ok(Method::Euler),
-            (None, Some(t)) => Method::parse("euler", t),
-            (Some(m), t) => Method::parse(m, t.unwrap_or(0.0)),
-        }
-        .map_err(|e| Error::invalid(format!("{ctx}: keys `run.method`, `run.tolerance`: {e}")))?;
+        let method = parse_method(
+            Method::Euler,
+            &raw.run.method,
+            raw.run.tolerance,
+            &format!("{ctx}: keys `run.method`, `run.tolerance`"),
+        )?;
         let mut base = Params::default();
         apply_params(&mut base, &raw.params, &format!("{ctx}: [params]"))?;
         let mut turnover = Turnover::default();
@@ -236,6 +259,7 @@ impl Scene {
                 turnover,
                 z_anchor,
                 pin,
+                method,
             });
         }
         for (name, v) in &raw.variants {
@@ -250,6 +274,12 @@ impl Scene {
                 turnover: t,
                 z_anchor: v.constraints.z_anchor.unwrap_or(z_anchor),
                 pin: v.constraints.pin.unwrap_or(pin),
+                method: parse_method(
+                    method,
+                    &v.method,
+                    v.tolerance,
+                    &format!("{vctx}: keys `method`, `tolerance`"),
+                )?,
             });
         }
         for v in &variants {
@@ -320,6 +350,17 @@ params = { beta = 0.0 }
         )
         .unwrap();
         assert_eq!(s.method, Method::Bs32 { tolerance: 1e-5 });
+        assert!(s.variants.iter().all(|v| v.method == s.method));
+        let s = Scene::parse(
+            &OK.replace(
+                "params = { beta = 0.0 }",
+                "params = { beta = 0.0 }\nmethod = \"rk4\"",
+            ),
+            "t.toml",
+        )
+        .unwrap();
+        assert_eq!(s.variants[0].method, Method::Rk4);
+        assert_eq!(s.variants[1].method, Method::Euler);
     }
 
     #[test]
@@ -377,6 +418,13 @@ params = { beta = 0.0 }
             (
                 OK.replace("realisations = 3", "realisations = 3\nmethod = 4"),
                 "method",
+            ),
+            (
+                OK.replace(
+                    "params = { beta = 0.0 }",
+                    "params = { beta = 0.0 }\nmethod = \"bs32\"",
+                ),
+                "variants.base",
             ),
         ];
         for (text, key) in cases {

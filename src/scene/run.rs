@@ -114,7 +114,7 @@ pub fn build_model(scene: &Scene, v: &Variant, seed: u64) -> Result<Model> {
         pin_height,
         z_anchor: v.z_anchor,
     })?;
-    m.set_method(scene.method)?;
+    m.set_method(v.method)?;
     Ok(m)
 }
 
@@ -251,8 +251,8 @@ pub fn run_realisation(
                 std::fs::read(path).map_err(|e| Error::Io(format!("{}: {e}", path.display())))?;
             let (mut m, user) = Model::restore(&bytes)
                 .map_err(|e| Error::Io(format!("{}: {e}", path.display())))?;
-            // Checkpoints do not store the method: it is the scene's.
-            m.set_method(scene.method)?;
+            // Checkpoints do not store the method: it is the variant's.
+            m.set_method(v.method)?;
             let text = String::from_utf8(user)
                 .map_err(|_| Error::Io(format!("{}: samples are not text", path.display())))?;
             Some((m, parse_csv(&text)?))
