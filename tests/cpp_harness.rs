@@ -23,7 +23,12 @@ fn cpp_harness_passes() {
         "cpp_tests/ holds main.cpp and the tests"
     );
     let exe = dir.join("harness");
-    compile_and_link(&b, &sources, &exe, &[eigen, "-Wpedantic".into()]);
+    compile_and_link(
+        &b,
+        &sources,
+        &exe,
+        &[eigen, "-Wpedantic".into(), "-pthread".into()],
+    );
     let (ok, stdout, stderr) = run(&exe, &[]);
     print!("{stdout}");
     eprint!("{stderr}");
