@@ -528,6 +528,23 @@ epi_status epi_tissue_ages(const epi_tissue *t, double *ages, size_t len);
  */
 epi_status epi_tissue_events(const epi_tissue *t, epi_events *out);
 
+/**
+ * Writes the complete state of `t` (nodes, time, random stream, options, event counts, the
+ * triangulation's period) to the file `path` (UTF-8), atomically: a temporary sibling `<path>.tmp`,
+ * fsync, rename, fsync of the folder, so that a crash leaves the previous file at `path` intact. User
+ * forces are code, not state: they are not saved. `EPI_ERR_IO` when the file cannot be written.
+ */
+epi_status epi_tissue_save(const epi_tissue *t,
+                           const char *path);
+
+/**
+ * Creates a tissue from a file written by `epi_tissue_save`; stepping it continues bit for bit as the
+ * saved tissue would have (re-register user forces first). `EPI_ERR_IO` when the file cannot be read or
+ * is not a valid checkpoint (truncated, corrupted, another format version); `*out` is then unchanged.
+ */
+epi_status epi_tissue_load(const char *path,
+                           epi_tissue **out);
+
 #ifdef __cplusplus
 }  // extern "C"
 #endif  // __cplusplus

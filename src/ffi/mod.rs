@@ -9,7 +9,7 @@
 //! `epi_tissue_free`; every other call borrows it.
 #![allow(non_camel_case_types, clippy::missing_safety_doc)]
 
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
 use std::ffi::{c_char, c_void, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::OnceLock;
@@ -84,8 +84,21 @@ pub struct epi_tissue {
     inner: Model,
 }
 
+mod checkpoint;
+pub use checkpoint::{epi_tissue_load, epi_tissue_save};
+
 thread_local! {
     static LAST_ERROR: RefCell<CString> = RefCell::new(CString::default());
+    static PANIC_NEXT: Cell<bool> = const { Cell::new(false) };
+}
+
+/// Test support, not part of the C ABI (no C symbol): the next status-returning call on this thread
+/// panics inside its panic boundary, before its body runs, so that tests see `EPI_ERR_PANIC` produced by
+/// the real boundary of a real call (a user callback cannot panic into the library: the callback type is
+/// `extern "C"`, and a Rust panic leaving an `extern "C"` function aborts the process).
+#[doc(hidden)]
+pub fn panic_in_next_call_for_tests() {
+    PANIC_NEXT.with(|p| p.set(true));
 }
 
 fn set_last_error(msg: String) {
@@ -108,7 +121,13 @@ fn status_of(e: &Error) -> epi_status {
 /// Runs `f`, catching any panic, and converts its outcome to a status, recording the message of a failure
 /// as the thread's last error. `func` names the exported function in messages.
 fn boundary(func: &str, f: impl FnOnce() -> Result<()>) -> epi_status {
-    match catch_unwind(AssertUnwindSafe(f)) {
+    let body = || {
+        if PANIC_NEXT.with(|p| p.replace(false)) {
+            panic!("test-only panic injected by panic_in_next_call_for_tests");
+        }
+        f()
+    };
+    match catch_unwind(AssertUnwindSafe(body)) {
         Ok(Ok(())) => EPI_OK,
         Ok(Err(e)) => {
             let s = status_of(&e);

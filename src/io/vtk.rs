@@ -114,7 +114,10 @@ pub fn write_vtu(
     write_atomic(path, doc.as_bytes())
 }
 
-/// Writes `bytes` to `path` through a temporary sibling and a rename.
+/// Writes `bytes` to `path` atomically: into the temporary sibling `<path>.tmp`, fsync of the file, rename
+/// over `path`, fsync of the folder (so that the rename itself is on disk). A crash at any point leaves
+/// either the previous file or the new one under `path`, never a mixture; a stale `.tmp` is overwritten
+/// by the next write.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let io = |e: std::io::Error| Error::Io(format!("{}: {e}", path.display()));
     let mut tmp = path.as_os_str().to_owned();
@@ -122,10 +125,61 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let tmp = std::path::PathBuf::from(tmp);
     {
         let mut f = std::fs::File::create(&tmp).map_err(io)?;
+        crash_point_for_tests(&mut f, bytes);
         f.write_all(bytes).map_err(io)?;
         f.sync_all().map_err(io)?;
     }
-    std::fs::rename(&tmp, path).map_err(io)
+    std::fs::rename(&tmp, path).map_err(io)?;
+    sync_folder(path).map_err(io)
+}
+
+/// fsync of the folder holding `path`, which makes a rename into it durable. Filesystems that cannot sync
+/// a folder (`EINVAL`, unsupported) are accepted: there the rename is as durable as the system makes it.
+fn sync_folder(path: &Path) -> std::io::Result<()> {
+    #[cfg(unix)]
+    {
+        let dir = match path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        match std::fs::File::open(dir).and_then(|d| d.sync_all()) {
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::InvalidInput | std::io::ErrorKind::Unsupported
+                ) => {}
+            r => return r,
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = path;
+    Ok(())
+}
+
+/// The environment variable of the crash test (`tests/checkpoint_crash.rs`): `<n>:<k>` makes the `n`-th
+/// atomic write of this process (counting from 1) write only the first `k` bytes of its temporary file and
+/// then abort the process, as a crash would (`k` >= the length: the whole file, synced, crashing before
+/// the rename). Unset (always, outside that test) it costs one environment lookup per write.
+pub const CRASH_WRITE_ENV: &str = "EPITHELIUM_TEST_CRASH_WRITE";
+
+fn crash_point_for_tests(f: &mut std::fs::File, bytes: &[u8]) {
+    static WRITES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let Some(v) = std::env::var_os(CRASH_WRITE_ENV) else {
+        return;
+    };
+    let nth = WRITES.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+    let spec = v.to_string_lossy();
+    let parsed = spec
+        .split_once(':')
+        .and_then(|(n, k)| Some((n.parse::<u64>().ok()?, k.parse::<usize>().ok()?)));
+    if let Some((n, k)) = parsed {
+        if n == nth {
+            let k = k.min(bytes.len());
+            let _ = f.write_all(&bytes[..k]);
+            let _ = f.sync_all();
+            std::process::abort();
+        }
+    }
 }
 
 #[cfg(test)]
