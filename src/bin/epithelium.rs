@@ -134,13 +134,14 @@ fn cmd_lattice(args: &[String]) -> Result<String, String> {
 }
 
 fn cmd_run(args: &[String]) -> Result<String, String> {
-    let f = parse_flags(args, &["--no-frames"])?;
+    let f = parse_flags(args, &["--no-frames", "--resume"])?;
     f.check_known(&[
         "--out",
         "--realisations",
         "--seed",
         "--duration",
         "--threads",
+        "--checkpoint-every",
     ])?;
     let [scene_path] = f.positional.as_slice() else {
         return Err(format!("`run` takes one scene file\n{USAGE}"));

@@ -135,10 +135,26 @@ pub struct Scene {
     pub variants: Vec<Variant>,
 }
 
+/// Sets every key of `map`. `Params::set` checks each value against the others, so a key that a later one
+/// makes valid (`cycle_max = 0.1` before `cycle_min = 0.05`, in the map's alphabetical order) is retried
+/// until a pass sets nothing more; then the first key still refused is the error.
 fn apply_params(p: &mut Params, map: &BTreeMap<String, f64>, ctx: &str) -> Result<()> {
-    for (k, v) in map {
-        p.set(k, *v)
-            .map_err(|e| Error::invalid(format!("{ctx}: key `{k}`: {e}")))?;
+    let mut left: Vec<(&String, f64)> = map.iter().map(|(k, v)| (k, *v)).collect();
+    while !left.is_empty() {
+        let before = left.len();
+        let mut first_error = None;
+        left.retain(|(k, v)| match p.set(k, *v) {
+            Ok(()) => false,
+            Err(e) => {
+                first_error.get_or_insert_with(|| Error::invalid(format!("{ctx}: key `{k}`: {e}")));
+                true
+            }
+        });
+        if left.len() == before {
+            if let Some(e) = first_error {
+                return Err(e);
+            }
+        }
     }
     Ok(())
 }
@@ -294,6 +310,28 @@ params = { beta = 0.0 }
         assert_eq!(s.variants[0].params.beta, 0.0);
         assert_eq!(s.variants[1].params.beta, 4.0);
         assert_eq!(s.realisations, 3);
+    }
+
+    #[test]
+    fn parameters_that_depend_on_each_other_are_set_in_any_order() {
+        // Alphabetically `cycle_max` comes first, and 0.1 is below the default `cycle_min` = 11.
+        let short = OK.replace(
+            "beta = 4.0",
+            "beta = 4.0\ncycle_max = 0.1\ncycle_min = 0.05",
+        );
+        let s = Scene::parse(&short, "t.toml").unwrap();
+        assert_eq!(
+            (
+                s.variants[0].params.cycle_min,
+                s.variants[0].params.cycle_max
+            ),
+            (0.05, 0.1)
+        );
+        // A pair that no order makes valid is still refused, naming a key and both values.
+        let bad = OK.replace("beta = 4.0", "beta = 4.0\ncycle_max = 3.0\ncycle_min = 5.0");
+        let e = Scene::parse(&bad, "t.toml").unwrap_err().to_string();
+        assert!(e.contains("t.toml: [params]: key `cycle_m"), "{e}");
+        assert!(e.contains('3') && e.contains('5'), "{e}");
     }
 
     #[test]
