@@ -8,7 +8,10 @@
 int main(int argc, char** argv) {
   int passed = 0, failed = 0;
   for (const auto& t : harness::registry()) {
-    if (argc > 1 && std::strstr(t.name, argv[1]) == nullptr) continue;
+    // Arguments are name filters: a test runs when its name contains any of them (all run without).
+    bool selected = argc <= 1;
+    for (int a = 1; a < argc && !selected; ++a) selected = std::strstr(t.name, argv[a]) != nullptr;
+    if (!selected) continue;
     harness::failures_in_test() = 0;
     try {
       t.body();
