@@ -86,6 +86,8 @@ pub struct epi_tissue {
 
 mod checkpoint;
 pub use checkpoint::{epi_tissue_load, epi_tissue_save};
+#[doc(hidden)]
+pub mod fuzzing;
 
 thread_local! {
     static LAST_ERROR: RefCell<CString> = RefCell::new(CString::default());

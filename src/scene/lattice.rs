@@ -116,8 +116,14 @@ pub fn check_perturbation(perturb: [f64; 3]) -> Result<()> {
     Ok(())
 }
 
+/// Displaced coordinates smaller than this in magnitude are set to 0: the triangulation's exact predicates
+/// refuse non-zero coordinates below 2^-150 (about 7e-46), and a tiny amplitude (`perturb` = 5e-324 is
+/// valid) would otherwise make a valid lattice a geometry error (found by the `set_positions` fuzzer).
+const FLUSH_TO_ZERO: f64 = 1e-40;
+
 /// The lattice tissue: every coordinate of every node (ghosts included) displaced by `U(-a_d, a_d)` on axis
-/// `d`, drawn from the tissue's stream in node order (x, y, z per node), then wrapped.
+/// `d`, drawn from the tissue's stream in node order (x, y, z per node), flushed to 0 below 1e-40 in
+/// magnitude, then wrapped.
 pub fn new_lattice(
     size: LatticeSize,
     perturb: [f64; 3],
@@ -134,6 +140,9 @@ pub fn new_lattice(
             for d in 0..3 {
                 if perturb[d] > 0.0 {
                     p[d] += rng.random_range(-perturb[d]..perturb[d]);
+                    if p[d].abs() < FLUSH_TO_ZERO {
+                        p[d] = 0.0;
+                    }
                 }
             }
             *p = bbox.wrap(*p).0;
@@ -146,6 +155,31 @@ pub fn new_lattice(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tiny_perturbations_give_a_valid_lattice() {
+        // The nodes at x = 0 (and z = 0) would land on subnormal coordinates the triangulation refuses.
+        for a in [5e-324, 1e-300, 1e-45] {
+            let t = new_lattice(
+                LatticeSize {
+                    nx: 4,
+                    ny: 4,
+                    nz: 2,
+                    ng: 1,
+                },
+                [a; 3],
+                Params::default(),
+                5,
+            )
+            .unwrap();
+            assert!(t
+                .positions()
+                .iter()
+                .flatten()
+                .all(|c| *c == 0.0 || c.abs() >= FLUSH_TO_ZERO));
+            crate::model::Model::new(t).unwrap_or_else(|e| panic!("perturb {a}: {e}"));
+        }
+    }
 
     #[test]
     fn dz_is_the_root() {
