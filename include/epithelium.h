@@ -532,7 +532,10 @@ epi_status epi_tissue_events(const epi_tissue *t, epi_events *out);
  * Writes the complete state of `t` (nodes, time, random stream, options, event counts, the
  * triangulation's period) to the file `path` (UTF-8), atomically: a temporary sibling `<path>.tmp`,
  * fsync, rename, fsync of the folder, so that a crash leaves the previous file at `path` intact. User
- * forces are code, not state: they are not saved. `EPI_ERR_IO` when the file cannot be written.
+ * forces are code, not state: they are not saved. The connectivity is rebuilt on loading (the same one
+ * unless `epi_tissue_set_positions` moved nodes since the last remesh or step). A state that could not be
+ * loaded back (nodes moved by `epi_tissue_set_positions` outside the box or onto each other) is refused
+ * with `EPI_ERR_INVALID_ARGUMENT` and nothing is written. `EPI_ERR_IO` when the file cannot be written.
  */
 epi_status epi_tissue_save(const epi_tissue *t,
                            const char *path);

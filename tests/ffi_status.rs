@@ -427,6 +427,21 @@ fn io_names_the_file_and_what_was_wrong() {
             &["bad magic"],
         );
         assert!(out.is_null());
+        // A state that could not be loaded back (a node moved outside the box) is refused, nothing written.
+        let n = epi_tissue_len(t);
+        let mut xyz = vec![0.0; 3 * n];
+        assert_eq!(epi_tissue_positions(t, xyz.as_mut_ptr(), xyz.len()), EPI_OK);
+        xyz[0] = -3.0;
+        assert_eq!(epi_tissue_set_positions(t, xyz.as_ptr(), xyz.len()), EPI_OK);
+        let refused = dir.join("refused.ckpt");
+        expect(
+            epi_tissue_save(t, c(&refused).as_ptr()),
+            EPI_ERR_INVALID_ARGUMENT,
+            "EPI_ERR_INVALID_ARGUMENT",
+            "epi_tissue_save: invalid argument: `t` cannot be checkpointed as it is",
+            &["outside the periodic box"],
+        );
+        assert!(!refused.exists());
         epi_tissue_free(t);
     }
     let _ = std::fs::remove_dir_all(&dir);

@@ -11,7 +11,10 @@ use crate::model::Model;
 /// Writes the complete state of `t` (nodes, time, random stream, options, event counts, the
 /// triangulation's period) to the file `path` (UTF-8), atomically: a temporary sibling `<path>.tmp`,
 /// fsync, rename, fsync of the folder, so that a crash leaves the previous file at `path` intact. User
-/// forces are code, not state: they are not saved. `EPI_ERR_IO` when the file cannot be written.
+/// forces are code, not state: they are not saved. The connectivity is rebuilt on loading (the same one
+/// unless `epi_tissue_set_positions` moved nodes since the last remesh or step). A state that could not be
+/// loaded back (nodes moved by `epi_tissue_set_positions` outside the box or onto each other) is refused
+/// with `EPI_ERR_INVALID_ARGUMENT` and nothing is written. `EPI_ERR_IO` when the file cannot be written.
 #[no_mangle]
 pub unsafe extern "C" fn epi_tissue_save(t: *const epi_tissue, path: *const c_char) -> epi_status {
     boundary("epi_tissue_save", || {
@@ -20,7 +23,15 @@ pub unsafe extern "C" fn epi_tissue_save(t: *const epi_tissue, path: *const c_ch
         if path.is_empty() {
             return Err(Error::invalid("`path` is empty"));
         }
-        write_atomic(std::path::Path::new(path), &m.checkpoint(Vec::new()))
+        let bytes = m.checkpoint(Vec::new());
+        // What is saved must load: check by restoring (a triangulation build, like creating the tissue).
+        Model::restore(&bytes).map_err(|e| {
+            Error::invalid(format!(
+                "`t` cannot be checkpointed as it is, it would not load ({e}); \
+                 epi_tissue_set_positions moved nodes where no tissue can be built: move them back first"
+            ))
+        })?;
+        write_atomic(std::path::Path::new(path), &bytes)
     })
 }
 

@@ -718,7 +718,14 @@ unsafe fn checkpoint_round_trip(t: *mut epi_tissue) {
     let s = epi_tissue_load(c.as_ptr(), &mut u);
     check_status("epi_tissue_load", s);
     assert_eq!(s, EPI_OK, "a saved tissue does not load: {}", last_error());
-    assert_eq!(snapshot(u), snapshot(t), "the loaded tissue differs");
+    // Everything but the edge count (the last entry): loading remeshes, and a tissue moved by
+    // epi_tissue_set_positions since its last remesh has a connectivity of older positions.
+    let (a, b) = (snapshot(u), snapshot(t));
+    assert_eq!(
+        a[..a.len() - 1],
+        b[..b.len() - 1],
+        "the loaded tissue differs"
+    );
     epi_tissue_free(u);
     let _ = std::fs::remove_file(&path);
 }
