@@ -79,6 +79,12 @@ impl Model {
     }
 
     fn connect(t: &Tissue) -> Result<Connectivity> {
+        crate::tissue::check_extent(
+            t.positions(),
+            &t.periodic_box(),
+            t.params().z_gap,
+            "positions",
+        )?;
         Connectivity::build(t.positions(), t.kinds(), t.periodic_box(), t.params().z_gap)
     }
 
@@ -212,6 +218,12 @@ impl Model {
     pub fn restore(bytes: &[u8]) -> Result<(Model, Vec<u8>)> {
         let (state, x) = crate::io::checkpoint::decode(bytes)?;
         let tissue = Tissue::from_state(state)?;
+        crate::tissue::check_extent(
+            tissue.positions(),
+            &tissue.periodic_box(),
+            tissue.params().z_gap,
+            "positions",
+        )?;
         let conn = Connectivity::build_with_period(
             tissue.positions(),
             tissue.kinds(),

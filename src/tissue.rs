@@ -146,6 +146,63 @@ pub(crate) fn check_positions(
     Ok(())
 }
 
+/// Nodes may lie at most this many box lengths outside the box in x and y (`epi_tissue_set_positions` does
+/// not wrap): periodic image shifts are 32-bit integers, and sums of three of them must not overflow.
+pub(crate) const MAX_BOXES_AWAY: f64 = 1_048_576.0; // 2^20
+
+/// The deepest periodic image margin, in shorter box lengths, that a connectivity build is allowed: the
+/// exact triangulation copies each node into the margin `z_gap / 2 + s` around the box (`s` the mean node
+/// spacing over the box and the nodes' z range closed by `z_gap`), so a box far narrower than that margin
+/// (a tiny box, or nodes spread over a huge z range) would need an unbounded number of images. The
+/// project's tissues need 0.3 (the paper's lattice) to 2.6 (a one-column lattice).
+pub(crate) const MAX_MARGIN_BOXES: f64 = 4.0;
+
+/// The largest |z| of a node when a connectivity is built (the exact predicates' range).
+pub(crate) const MAX_Z: f64 = 1e50;
+
+/// Checks that a connectivity can be built for `pos` in `bbox` (see [`MAX_BOXES_AWAY`] and
+/// [`MAX_MARGIN_BOXES`]); `arg` names the positions in messages.
+pub(crate) fn check_extent(pos: &[Vec3], bbox: &PeriodicBox, z_gap: f64, arg: &str) -> Result<()> {
+    check_boxes_away(pos, bbox, arg)?;
+    if let Some((i, p)) = pos.iter().enumerate().find(|(_, p)| !(p[2].abs() <= MAX_Z)) {
+        return Err(Error::Geometry(format!(
+            "node {i} of `{arg}` at z = {:?} lies outside |z| <= 1e50, the range of the exact triangulation",
+            p[2]
+        )));
+    }
+    let (zmin, zmax) = pos
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p[2]), b.max(p[2]))
+        });
+    let lz = zmax - zmin + z_gap;
+    let spacing = (bbox.lx * bbox.ly * lz / pos.len().max(1) as f64).cbrt();
+    let depth = (0.5 * z_gap + spacing) / bbox.lx.min(bbox.ly);
+    if !(depth <= MAX_MARGIN_BOXES) {
+        return Err(Error::Geometry(format!(
+            "box too small for the nodes: a {} x {} box with `{arg}` spread over z in [{zmin}, {zmax}] \
+             (z_gap {z_gap}) needs periodic images {depth:.3e} box lengths deep, at most {MAX_MARGIN_BOXES}: \
+             widen the box or bring the nodes closer in z",
+            bbox.lx, bbox.ly
+        )));
+    }
+    Ok(())
+}
+
+/// The x and y part of [`check_extent`]: every node within [`MAX_BOXES_AWAY`] box lengths of the box.
+pub(crate) fn check_boxes_away(pos: &[Vec3], bbox: &PeriodicBox, arg: &str) -> Result<()> {
+    for (i, p) in pos.iter().enumerate() {
+        if !((p[0] / bbox.lx).abs() <= MAX_BOXES_AWAY && (p[1] / bbox.ly).abs() <= MAX_BOXES_AWAY) {
+            return Err(Error::invalid(format!(
+                "node {i} at ({:?}, {:?}, {:?}) of `{arg}` lies more than 2^20 box lengths outside the \
+                 periodic box [0, {}) x [0, {})",
+                p[0], p[1], p[2], bbox.lx, bbox.ly
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Checks a box length: finite and positive.
 pub(crate) fn check_box(lx: f64, ly: f64) -> Result<PeriodicBox> {
     for (name, v) in [("box_x", lx), ("box_y", ly)] {
@@ -368,6 +425,7 @@ impl Tissue {
             )));
         }
         check_positions(pos, &self.bbox, "xyz", false)?;
+        check_boxes_away(pos, &self.bbox, "xyz")?;
         self.pos.copy_from_slice(pos);
         Ok(())
     }

@@ -90,6 +90,13 @@ impl Model {
 
     /// Connectivity update, forces, move, boundary conditions, time. Changes nothing unless it succeeds.
     fn move_nodes(&mut self) -> Result<()> {
+        // Positions set by epi_tissue_set_positions may lie where no connectivity can be built.
+        crate::tissue::check_extent(
+            self.tissue.positions(),
+            &self.tissue.periodic_box(),
+            self.tissue.params().z_gap,
+            "positions",
+        )?;
         if self.conn_stale {
             self.rebuild()?;
         } else {
@@ -185,7 +192,12 @@ impl Model {
                 "the new position of node {i} is not finite"
             )));
         }
+        // A move so large (a huge user force) that no connectivity could be built after it.
         let bx = self.tissue.periodic_box();
+        if let Err(e) = crate::tissue::check_extent(&next, &bx, p.z_gap, "the new positions") {
+            self.pos_buf = next;
+            return Err(Error::Numerical(format!("the move is too large: {e}")));
+        }
         let mut wrapped_any = false;
         let shifts: Vec<_> = next
             .iter_mut()
