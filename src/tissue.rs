@@ -164,7 +164,7 @@ pub(crate) const MAX_Z: f64 = 1e50;
 /// [`MAX_MARGIN_BOXES`]); `arg` names the positions in messages.
 pub(crate) fn check_extent(pos: &[Vec3], bbox: &PeriodicBox, z_gap: f64, arg: &str) -> Result<()> {
     check_boxes_away(pos, bbox, arg)?;
-    if let Some((i, p)) = pos.iter().enumerate().find(|(_, p)| !(p[2].abs() <= MAX_Z)) {
+    if let Some((i, p)) = pos.iter().enumerate().find(|(_, p)| p[2].is_nan() || p[2].abs() > MAX_Z) {
         return Err(Error::Geometry(format!(
             "node {i} of `{arg}` at z = {:?} lies outside |z| <= 1e50, the range of the exact triangulation",
             p[2]
@@ -178,7 +178,7 @@ pub(crate) fn check_extent(pos: &[Vec3], bbox: &PeriodicBox, z_gap: f64, arg: &s
     let lz = zmax - zmin + z_gap;
     let spacing = (bbox.lx * bbox.ly * lz / pos.len().max(1) as f64).cbrt();
     let depth = (0.5 * z_gap + spacing) / bbox.lx.min(bbox.ly);
-    if !(depth <= MAX_MARGIN_BOXES) {
+    if depth.is_nan() || depth > MAX_MARGIN_BOXES {
         return Err(Error::Geometry(format!(
             "box too small for the nodes: a {} x {} box with `{arg}` spread over z in [{zmin}, {zmax}] \
              (z_gap {z_gap}) needs periodic images {depth:.3e} box lengths deep, at most {MAX_MARGIN_BOXES}: \

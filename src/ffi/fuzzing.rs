@@ -501,9 +501,9 @@ unsafe extern "C" fn force_pull(
         std::slice::from_raw_parts(k, n),
         std::slice::from_raw_parts_mut(f, 3 * n),
     );
-    for i in 0..n {
-        if k[i] == EPI_EPITHELIAL {
-            f[3 * i + 2] = z0 - x[3 * i + 2];
+    for ((fi, xi), ki) in f.chunks_exact_mut(3).zip(x.chunks_exact(3)).zip(k) {
+        if *ki == EPI_EPITHELIAL {
+            fi[2] = z0 - xi[2];
         }
     }
     0
