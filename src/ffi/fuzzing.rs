@@ -523,8 +523,8 @@ pub fn call_sequence(data: &[u8]) {
     let mut inp = Input::new(data);
     let t = small_lattice(&mut inp);
     let mut ids: Vec<u32> = Vec::new();
-    let mut steps_left = 40u64;
-    // SAFETY: t is live until the final free; buffers are at least the lengths passed with them.
+    let mut steps_left = 12u64; // a step costs ~100 ms under ASan + coverage: keep inputs fast
+                                // SAFETY: t is live until the final free; buffers are at least the lengths passed with them.
     unsafe {
         let mut ops = 0;
         while !inp.done() && ops < 48 {
@@ -760,8 +760,11 @@ pub fn scene_parse(data: &[u8]) {
     }
 }
 
+/// A fuzz target body.
+pub type Target = fn(&[u8]);
+
 /// The targets by name, for the corpus replay.
-pub const TARGETS: [(&str, fn(&[u8])); 5] = [
+pub const TARGETS: [(&str, Target); 5] = [
     ("tissue_new", tissue_new),
     ("set_positions", set_positions),
     ("params_set", params_set),
