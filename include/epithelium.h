@@ -407,8 +407,10 @@ epi_status epi_tissue_kinds(const epi_tissue *t, int32_t *kinds, size_t len);
 epi_status epi_tissue_ids(const epi_tissue *t, uint64_t *ids, size_t len);
 
 /**
- * Moves the nodes to `xyz` (exactly 3 n finite doubles) without wrapping and without re-triangulating,
- * so that energies and forces are evaluated there on the current connectivity (for finite differences).
+ * Moves the nodes to `xyz` (exactly 3 n finite doubles, x and y within 2^20 box lengths of the box)
+ * without wrapping and without re-triangulating, so that energies and forces are evaluated there on the
+ * current connectivity (for finite differences). A later remesh or step refuses positions no connectivity
+ * can be built for (`EPI_ERR_GEOMETRY`: coincident nodes, |z| > 1e50, a z range the box cannot hold).
  */
 epi_status epi_tissue_set_positions(epi_tissue *t,
                                     const double *xyz,

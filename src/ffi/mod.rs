@@ -518,8 +518,10 @@ pub unsafe extern "C" fn epi_tissue_ids(
     })
 }
 
-/// Moves the nodes to `xyz` (exactly 3 n finite doubles) without wrapping and without re-triangulating,
-/// so that energies and forces are evaluated there on the current connectivity (for finite differences).
+/// Moves the nodes to `xyz` (exactly 3 n finite doubles, x and y within 2^20 box lengths of the box)
+/// without wrapping and without re-triangulating, so that energies and forces are evaluated there on the
+/// current connectivity (for finite differences). A later remesh or step refuses positions no connectivity
+/// can be built for (`EPI_ERR_GEOMETRY`: coincident nodes, |z| > 1e50, a z range the box cannot hold).
 #[no_mangle]
 pub unsafe extern "C" fn epi_tissue_set_positions(
     t: *mut epi_tissue,
