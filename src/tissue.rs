@@ -164,7 +164,11 @@ pub(crate) const MAX_Z: f64 = 1e50;
 /// [`MAX_MARGIN_BOXES`]); `arg` names the positions in messages.
 pub(crate) fn check_extent(pos: &[Vec3], bbox: &PeriodicBox, z_gap: f64, arg: &str) -> Result<()> {
     check_boxes_away(pos, bbox, arg)?;
-    if let Some((i, p)) = pos.iter().enumerate().find(|(_, p)| p[2].is_nan() || p[2].abs() > MAX_Z) {
+    if let Some((i, p)) = pos
+        .iter()
+        .enumerate()
+        .find(|(_, p)| p[2].is_nan() || p[2].abs() > MAX_Z)
+    {
         return Err(Error::Geometry(format!(
             "node {i} of `{arg}` at z = {:?} lies outside |z| <= 1e50, the range of the exact triangulation",
             p[2]
