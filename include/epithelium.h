@@ -460,8 +460,10 @@ epi_status epi_tissue_kinds(const epi_tissue *t, int32_t *kinds, size_t len);
 epi_status epi_tissue_ids(const epi_tissue *t, uint64_t *ids, size_t len);
 
 /**
- * Moves the nodes to `xyz` (exactly 3 n finite doubles) without wrapping and without re-triangulating,
- * so that energies and forces are evaluated there on the current connectivity (for finite differences).
+ * Moves the nodes to `xyz` (exactly 3 n finite doubles, x and y within 2^20 box lengths of the box)
+ * without wrapping and without re-triangulating, so that energies and forces are evaluated there on the
+ * current connectivity (for finite differences). A later remesh or step refuses positions no connectivity
+ * can be built for (`EPI_ERR_GEOMETRY`: coincident nodes, |z| > 1e50, a z range the box cannot hold).
  */
 epi_status epi_tissue_set_positions(epi_tissue *t,
                                     const double *xyz,
@@ -686,6 +688,26 @@ epi_status epi_field_edge_shifts(const epi_field *f,
  * stroma, as `epi_tissue_surface`; `len = 0` asks for the length (3 per triangle).
  */
 epi_status epi_field_surface(const epi_field *f, uint32_t *triangles, size_t len, size_t *needed);
+
+/**
+ * Writes the complete state of `t` (nodes, time, random stream, options, event counts, the
+ * triangulation's period) to the file `path` (UTF-8), atomically: a temporary sibling `<path>.tmp`,
+ * fsync, rename, fsync of the folder, so that a crash leaves the previous file at `path` intact. User
+ * forces are code, not state: they are not saved. The connectivity is rebuilt on loading (the same one
+ * unless `epi_tissue_set_positions` moved nodes since the last remesh or step). A state that could not be
+ * loaded back (nodes moved by `epi_tissue_set_positions` outside the box or onto each other) is refused
+ * with `EPI_ERR_INVALID_ARGUMENT` and nothing is written. `EPI_ERR_IO` when the file cannot be written.
+ */
+epi_status epi_tissue_save(const epi_tissue *t,
+                           const char *path);
+
+/**
+ * Creates a tissue from a file written by `epi_tissue_save`; stepping it continues bit for bit as the
+ * saved tissue would have (re-register user forces first). `EPI_ERR_IO` when the file cannot be read or
+ * is not a valid checkpoint (truncated, corrupted, another format version); `*out` is then unchanged.
+ */
+epi_status epi_tissue_load(const char *path,
+                           epi_tissue **out);
 
 #ifdef __cplusplus
 }  // extern "C"

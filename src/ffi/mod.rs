@@ -10,7 +10,7 @@
 //! `epi_field_new` and taken back by `epi_field_free`; every other call borrows them.
 #![allow(non_camel_case_types, clippy::missing_safety_doc)]
 
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
 use std::ffi::{c_char, c_void, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::OnceLock;
@@ -93,8 +93,23 @@ pub struct epi_field {
     inner: ForceField,
 }
 
+mod checkpoint;
+pub use checkpoint::{epi_tissue_load, epi_tissue_save};
+#[doc(hidden)]
+pub mod fuzzing;
+
 thread_local! {
     static LAST_ERROR: RefCell<CString> = RefCell::new(CString::default());
+    static PANIC_NEXT: Cell<bool> = const { Cell::new(false) };
+}
+
+/// Test support, not part of the C ABI (no C symbol): the next status-returning call on this thread
+/// panics inside its panic boundary, before its body runs, so that tests see `EPI_ERR_PANIC` produced by
+/// the real boundary of a real call (a user callback cannot panic into the library: the callback type is
+/// `extern "C"`, and a Rust panic leaving an `extern "C"` function aborts the process).
+#[doc(hidden)]
+pub fn panic_in_next_call_for_tests() {
+    PANIC_NEXT.with(|p| p.set(true));
 }
 
 fn set_last_error(msg: String) {
@@ -117,7 +132,13 @@ fn status_of(e: &Error) -> epi_status {
 /// Runs `f`, catching any panic, and converts its outcome to a status, recording the message of a failure
 /// as the thread's last error. `func` names the exported function in messages.
 fn boundary(func: &str, f: impl FnOnce() -> Result<()>) -> epi_status {
-    match catch_unwind(AssertUnwindSafe(f)) {
+    let body = || {
+        if PANIC_NEXT.with(|p| p.replace(false)) {
+            panic!("test-only panic injected by panic_in_next_call_for_tests");
+        }
+        f()
+    };
+    match catch_unwind(AssertUnwindSafe(body)) {
         Ok(Ok(())) => EPI_OK,
         Ok(Err(e)) => {
             let s = status_of(&e);
@@ -514,8 +535,10 @@ pub unsafe extern "C" fn epi_tissue_ids(
     })
 }
 
-/// Moves the nodes to `xyz` (exactly 3 n finite doubles) without wrapping and without re-triangulating,
-/// so that energies and forces are evaluated there on the current connectivity (for finite differences).
+/// Moves the nodes to `xyz` (exactly 3 n finite doubles, x and y within 2^20 box lengths of the box)
+/// without wrapping and without re-triangulating, so that energies and forces are evaluated there on the
+/// current connectivity (for finite differences). A later remesh or step refuses positions no connectivity
+/// can be built for (`EPI_ERR_GEOMETRY`: coincident nodes, |z| > 1e50, a z range the box cannot hold).
 #[no_mangle]
 pub unsafe extern "C" fn epi_tissue_set_positions(
     t: *mut epi_tissue,

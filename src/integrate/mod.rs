@@ -99,6 +99,13 @@ impl Model {
 
     /// Connectivity update, forces, move, boundary conditions, time. Changes nothing unless it succeeds.
     fn move_nodes(&mut self) -> Result<()> {
+        // Positions set by epi_tissue_set_positions may lie where no connectivity can be built.
+        crate::tissue::check_extent(
+            self.tissue.positions(),
+            &self.tissue.periodic_box(),
+            self.tissue.params().z_gap,
+            "positions",
+        )?;
         self.update_connectivity()?;
         let n = self.tissue.len();
         let mut f = std::mem::take(&mut self.force_buf);
@@ -200,7 +207,12 @@ impl Model {
                 "the new position of node {i} is not finite"
             )));
         }
+        // A move so large (a huge user force) that no connectivity could be built after it.
         let bx = self.tissue.periodic_box();
+        let z_gap = self.tissue.params().z_gap;
+        if let Err(e) = crate::tissue::check_extent(next, &bx, z_gap, "the new positions") {
+            return Err(Error::Numerical(format!("the move is too large: {e}")));
+        }
         let mut wrapped_any = false;
         let shifts: Vec<_> = next
             .iter_mut()
