@@ -40,6 +40,9 @@ Result run_one(int k) {
   Result r;
   epi_params p;
   epi_params_default(&p);
+  // No bending: this tiny, fast-cycling tissue opens holes in S^E (README, Known problems) where the
+  // bending force throws nodes further in one step than the step's displacement bound allows.
+  epi_params_set(&p, "beta", 0.0);
   epi_params_set(&p, "cycle_min", 0.02);
   epi_params_set(&p, "cycle_max", 0.05);
   epi_params_set(&p, "min_death_age", 0.01);
@@ -95,6 +98,7 @@ TEST(threads_eight_tissues_at_once_equal_sequential_bit_for_bit) {
     divisions += r.divisions;
   }
   CHECK(divisions > 0);  // turnover happened: the runs draw from their random streams
+  for (int k = 0; k < 8; ++k) CHECK_EQ(seq[k].status, EPI_OK);
   CHECK(seq[0].bits != seq[1].bits);
   std::vector<Result> par(8);
   std::atomic<int> ready{0};

@@ -63,8 +63,11 @@ fn run_one(k: u64) -> Outcome {
         let perturb = [0.1, 0.1, 0.05];
         let mut p = std::mem::zeroed();
         epi_params_default(&mut p);
-        // Short cycles so that divisions, onsets and removals happen within the run.
+        // Short cycles so that divisions, onsets and removals happen within the run. No bending: this
+        // tiny, fast-cycling tissue opens holes in S^E (README, Known problems) where the bending force
+        // throws nodes further in one step than the step's displacement bound allows.
         for (name, v) in [
+            ("beta", 0.0),
             ("cycle_min", 0.02),
             ("cycle_max", 0.05),
             ("min_death_age", 0.01),
@@ -142,9 +145,10 @@ fn eight_tissues_on_eight_threads_equal_one_after_another() {
     }
     // The run must exercise what could race: events happened and tissues differ from one another.
     let total = |e: usize| sequential.iter().map(|o| o.events[e]).sum::<u64>();
+    // (Divisions and removals are followed incrementally by the connectivity, not rebuilt.)
     assert!(
-        total(0) > 0 && total(1) > 0 && total(2) > 0 && total(4) > 0,
-        "divisions, onsets, removals and rebuilds must happen for the test to exercise turnover"
+        total(0) > 0 && total(1) > 0 && total(2) > 0 && total(5) > 0,
+        "divisions, onsets, removals and repairs must happen for the test to exercise turnover"
     );
     assert_ne!(sequential[0].pos, sequential[1].pos);
     // All eight start together (a barrier), and run at the same time.
