@@ -127,10 +127,10 @@ fn a_step_that_would_move_nodes_beyond_any_connectivity_is_undone() {
         let s = epi_tissue_step(t, 1);
         assert_eq!(s, EPI_ERR_NUMERICAL, "{}", last());
         let m = last();
+        // The step's displacement bound (issue 6) refuses it before the extent check would.
         assert!(
-            m.starts_with(
-                "epi_tissue_step: numerical failure: step 1 of 1: the move is too large: "
-            ),
+            m.starts_with("epi_tissue_step: numerical failure: step 1 of 1: node 0 would move ")
+                && m.contains("more than the bound 1.5 CD"),
             "{m}"
         );
         let mut now = vec![0.0; xyz.len()];
