@@ -14,8 +14,6 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define NONE UINT32_MAX
-
 /**
  * Version of this C ABI; raised whenever a published signature or struct layout changes.
  */

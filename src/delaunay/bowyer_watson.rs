@@ -7,7 +7,7 @@
 use super::fxhash::FxHashMap;
 use super::predicates::{Frame, Image};
 
-pub const NONE: u32 = u32::MAX;
+pub(crate) const NONE: u32 = u32::MAX;
 
 /// A triangulation of cloud points (indices into `points`).
 pub struct CloudTriangulation {
