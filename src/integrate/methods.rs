@@ -17,6 +17,7 @@
 //! positions and counts that refresh; the positions, time and ages are restored, and stepping on gives
 //! bit for bit what an uninterrupted run gives.)
 
+use super::z_anchor_force;
 use crate::delaunay::UpdateOutcome;
 use crate::error::{Error, Result};
 use crate::geometry::Vec3;
@@ -206,20 +207,7 @@ impl Model {
         self.total_forces_at(f, time)?;
         let nu = self.tissue.params().nu;
         let kinds = self.tissue.kinds();
-        let anchor = if self.options.z_anchor {
-            let (sum, count) = f
-                .iter()
-                .zip(kinds)
-                .filter(|(_, k)| k.is_cell())
-                .fold((0.0, 0usize), |(s, c), (v, _)| (s + v[2], c + 1));
-            if count > 0 {
-                sum / count as f64
-            } else {
-                0.0
-            }
-        } else {
-            0.0
-        };
+        let anchor = z_anchor_force(self.options.z_anchor, f, kinds);
         let pinned = self.options.pin_height.is_some();
         out.clear();
         out.extend(f.iter().zip(kinds).map(|(v, k)| {

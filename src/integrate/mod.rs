@@ -160,20 +160,7 @@ impl Model {
         let p = *self.tissue.params();
         let h = p.dt / p.nu;
         let kinds = self.tissue.kinds();
-        let anchor = if self.options.z_anchor {
-            let (sum, count) = f
-                .iter()
-                .zip(kinds)
-                .filter(|(_, k)| k.is_cell())
-                .fold((0.0, 0usize), |(s, c), (v, _)| (s + v[2], c + 1));
-            if count > 0 {
-                sum / count as f64
-            } else {
-                0.0
-            }
-        } else {
-            0.0
-        };
+        let anchor = z_anchor_force(self.options.z_anchor, f, kinds);
         let mut next = std::mem::take(&mut self.pos_buf);
         next.clear();
         next.extend(
@@ -469,5 +456,23 @@ impl Model {
         self.events.rebuilds += 1;
         self.conn_stale = false;
         Ok(())
+    }
+}
+
+/// The z anchor's force, subtracted from every node's z force: the mean z force on the cells (so their
+/// mean z velocity is zero), or 0 when the anchor is off or there are no cells.
+pub(crate) fn z_anchor_force(on: bool, f: &[Vec3], kinds: &[Kind]) -> f64 {
+    if !on {
+        return 0.0;
+    }
+    let (sum, count) = f
+        .iter()
+        .zip(kinds)
+        .filter(|(_, k)| k.is_cell())
+        .fold((0.0, 0usize), |(s, c), (v, _)| (s + v[2], c + 1));
+    if count > 0 {
+        sum / count as f64
+    } else {
+        0.0
     }
 }
