@@ -247,6 +247,28 @@ fn into_handle(t: Tissue, out: &mut *mut epi_tissue) -> Result<()> {
     Ok(())
 }
 
+/// Edges as flat index pairs `i, j` (`epi_tissue_edges`, `epi_field_edges`).
+unsafe fn write_edge_pairs(
+    e: &[crate::geometry::PeriodicEdge],
+    pairs: *mut u32,
+    len: usize,
+    needed: *mut usize,
+) -> Result<()> {
+    let flat: Vec<u32> = e.iter().flat_map(|e| [e.i, e.j]).collect();
+    write_with_needed(flat.into_iter(), pairs, len, needed, "pairs")
+}
+
+/// Edges' image shifts as flat pairs (`epi_tissue_edge_shifts`, `epi_field_edge_shifts`).
+unsafe fn write_edge_shifts(
+    e: &[crate::geometry::PeriodicEdge],
+    shifts: *mut i32,
+    len: usize,
+    needed: *mut usize,
+) -> Result<()> {
+    let flat: Vec<i32> = e.iter().flat_map(|e| e.shift).collect();
+    write_with_needed(flat.into_iter(), shifts, len, needed, "shifts")
+}
+
 /// Writes `data` into a caller buffer of `len` elements with a `*_needed` out-argument: `len = 0` only
 /// reports the length (the buffer may then be NULL); a shorter non-zero buffer is refused.
 unsafe fn write_with_needed<T: Copy>(
@@ -583,16 +605,7 @@ pub unsafe extern "C" fn epi_tissue_edges(
     boundary("epi_tissue_edges", || {
         let m = model_ref(t)?;
         let e = m.edges();
-        write_with_needed(
-            e.iter()
-                .flat_map(|e| [e.i, e.j])
-                .collect::<Vec<_>>()
-                .into_iter(),
-            pairs,
-            len,
-            needed,
-            "pairs",
-        )
+        write_edge_pairs(e, pairs, len, needed)
     })
 }
 
@@ -608,16 +621,7 @@ pub unsafe extern "C" fn epi_tissue_edge_shifts(
     boundary("epi_tissue_edge_shifts", || {
         let m = model_ref(t)?;
         let e = m.edges();
-        write_with_needed(
-            e.iter()
-                .flat_map(|e| e.shift)
-                .collect::<Vec<_>>()
-                .into_iter(),
-            shifts,
-            len,
-            needed,
-            "shifts",
-        )
+        write_edge_shifts(e, shifts, len, needed)
     })
 }
 
@@ -1228,16 +1232,7 @@ pub unsafe extern "C" fn epi_field_edges(
 ) -> epi_status {
     boundary("epi_field_edges", || {
         let e = field_ref(f)?.edges()?;
-        write_with_needed(
-            e.iter()
-                .flat_map(|e| [e.i, e.j])
-                .collect::<Vec<_>>()
-                .into_iter(),
-            pairs,
-            len,
-            needed,
-            "pairs",
-        )
+        write_edge_pairs(&e, pairs, len, needed)
     })
 }
 
@@ -1252,16 +1247,7 @@ pub unsafe extern "C" fn epi_field_edge_shifts(
 ) -> epi_status {
     boundary("epi_field_edge_shifts", || {
         let e = field_ref(f)?.edges()?;
-        write_with_needed(
-            e.iter()
-                .flat_map(|e| e.shift)
-                .collect::<Vec<_>>()
-                .into_iter(),
-            shifts,
-            len,
-            needed,
-            "shifts",
-        )
+        write_edge_shifts(&e, shifts, len, needed)
     })
 }
 
