@@ -126,7 +126,10 @@ impl PeriodicDelaunay {
         let mut shift: Vec<Option<Offset>> = vec![None; self.tets.len()];
         let mut cavity = vec![t0];
         shift[t0 as usize] = Some([0; 3]);
-        let mut boundary: Vec<(u32, usize, (u32, Offset))> = Vec::new();
+        // Boundary faces: (cavity tetrahedron, the face's local index, the new tetrahedron q joined to the
+        // face in the seed's frame, the neighbour outside with its shift into that frame, and the shift
+        // of the neighbour's entry pointing back at the cavity tetrahedron).
+        let mut boundary: Vec<(u32, usize, [Image; 4], (u32, Offset), Offset)> = Vec::new();
         let mut i = 0;
         while i < cavity.len() {
             let t = cavity[i];
@@ -137,26 +140,22 @@ impl PeriodicDelaunay {
                 let s = add(su, st);
                 match shift[u as usize] {
                     Some(x) if x == s => continue,
-                    Some(x) if cavity.contains(&u) => {
-                        let _ = x;
-                        return Err(Refused("cavity meets two images of a tetrahedron"));
-                    }
-                    _ => {}
+                    Some(_) => return Err(Refused("cavity meets two images of a tetrahedron")),
+                    None => {}
                 }
                 let w = shifted(self.tets[u as usize], s);
                 if f.insphere_sos([w[1], w[0], w[2], w[3], q]) > 0 {
-                    if shift[u as usize].is_some() {
-                        return Err(Refused("cavity meets two images of a tetrahedron"));
-                    }
                     shift[u as usize] = Some(s);
                     cavity.push(u);
                 } else {
-                    boundary.push((t, k, (u, s)));
+                    let mut new = shifted(self.tets[t as usize], st);
+                    new[k] = q;
+                    boundary.push((t, k, new, (u, s), [-su[0], -su[1], -su[2]]));
                 }
             }
         }
         // A boundary neighbour that is itself in the cavity under another image: refused.
-        if boundary.iter().any(|&(_, _, (u, _))| cavity.contains(&u)) {
+        if boundary.iter().any(|b| cavity.contains(&b.3 .0)) {
             return Err(Refused("cavity meets two images of a tetrahedron"));
         }
         let mut mesh = self.open_mesh(&f);
@@ -165,18 +164,8 @@ impl PeriodicDelaunay {
             mesh.save(c);
             mesh.alive[c as usize] = false;
         }
-        let mut made: Vec<(u32, [Image; 4])> = Vec::with_capacity(boundary.len());
         let mut edge_face: FxHashMap<[Image; 2], (u32, usize)> = FxHashMap::default();
-        for (idx, &(t, k, (u, su))) in boundary.iter().enumerate() {
-            let st = shift[t as usize].unwrap_or([0; 3]);
-            let mut w = shifted(mesh.tets[t as usize], st);
-            // (The cavity slots were saved; their tetrahedra are still readable from the log.)
-            if let Some(u0) = mesh.undo.as_ref() {
-                if let Some(saved) = u0.saved.iter().find(|x| x.0 == t) {
-                    w = shifted(saved.1, st);
-                }
-            }
-            w[k] = q;
+        for (idx, &(t, k, w, (u, su), back_old)) in boundary.iter().enumerate() {
             if mesh.orient(w) <= 0 {
                 return Err(self.abort(mesh, "flat new tetrahedron"));
             }
@@ -186,17 +175,6 @@ impl PeriodicDelaunay {
             let mut a = [(u32::MAX, [0i32; 3]); 4];
             a[k] = (u, su);
             // Back pointer in the outside neighbour (frame of u: minus su).
-            let back_old = {
-                let (_, s0) = {
-                    let saved = mesh
-                        .undo
-                        .as_ref()
-                        .and_then(|l| l.saved.iter().find(|x| x.0 == t).map(|x| x.2))
-                        .unwrap_or(mesh.adj[t as usize]);
-                    saved[k]
-                };
-                [-s0[0], -s0[1], -s0[2]]
-            };
             match (0..4).find(|&j| mesh.adj[u as usize][j] == (t, back_old)) {
                 Some(j) => {
                     mesh.save(u);
@@ -223,7 +201,6 @@ impl PeriodicDelaunay {
                 }
             }
             mesh.adj[slot as usize] = a;
-            made.push((slot, w));
         }
         if !edge_face.is_empty() {
             return Err(self.abort(mesh, "cavity boundary is not closed"));
@@ -255,8 +232,9 @@ impl PeriodicDelaunay {
         let mut shift: Vec<Option<Offset>> = vec![None; self.tets.len()];
         let mut star = vec![t0 as u32];
         shift[t0] = Some([0; 3]);
-        // Link faces: (star tetrahedron, local index of v in it, outside neighbour, its shift).
-        let mut link: Vec<(u32, usize, (u32, Offset))> = Vec::new();
+        // Link faces: (star tetrahedron, local index of v in it, outside neighbour and its shift into
+        // t0's frame, the shift of the neighbour's entry pointing back at the star tetrahedron).
+        let mut link: Vec<(u32, usize, (u32, Offset), Offset)> = Vec::new();
         let mut i = 0;
         while i < star.len() {
             let t = star[i];
@@ -273,7 +251,7 @@ impl PeriodicDelaunay {
                 let (u, su) = self.adjacent[t as usize][k];
                 let s = add(su, st);
                 if k == kv {
-                    link.push((t, k, (u, s)));
+                    link.push((t, k, (u, s), [-su[0], -su[1], -su[2]]));
                     continue;
                 }
                 match shift[u as usize] {
@@ -286,7 +264,7 @@ impl PeriodicDelaunay {
                 }
             }
         }
-        if link.iter().any(|&(_, _, (u, _))| star.contains(&u)) {
+        if link.iter().any(|&(_, _, (u, _), _)| star.contains(&u)) {
             return Err(Refused("star meets two images of a tetrahedron"));
         }
         // Link vertices (images in t0's frame).
@@ -349,7 +327,7 @@ impl PeriodicDelaunay {
         };
         let index_of = |x: Image| verts.iter().position(|&y| y == x).map(|i| i as u32);
         let mut link_face: FxHashMap<[u32; 3], usize> = FxHashMap::default();
-        for (li, &(t, kv, _)) in link.iter().enumerate() {
+        for (li, &(t, kv, _, _)) in link.iter().enumerate() {
             let w = shifted(self.tets[t as usize], shift[t as usize].unwrap_or([0; 3]));
             let face = FACE[kv].map(|m| w[m]);
             let Some(ids) = face
@@ -387,7 +365,7 @@ impl PeriodicDelaunay {
                 if let Some(&li) = link_face.get(&key) {
                     // Same side as v: the local tetrahedron's vertex opposite the face and v are on the
                     // same side of the face's plane.
-                    let (t, kv, _) = link[li];
+                    let (t, kv, _, _) = link[li];
                     let w = shifted(self.tets[t as usize], shift[t as usize].unwrap_or([0; 3]));
                     let mut with_x = w;
                     with_x[kv] = local.points[local.verts[lt][k] as usize];
@@ -460,14 +438,8 @@ impl PeriodicDelaunay {
                     if link_tet[li].map(|x| x.0) != Some(lt) {
                         return Err(self.abort(mesh, "link face on the wrong side"));
                     }
-                    let (t, kv, (u, su)) = link[li];
+                    let (t, _, (u, su), back_old) = link[li];
                     a[kout] = (u, su);
-                    let saved = mesh
-                        .undo
-                        .as_ref()
-                        .and_then(|l| l.saved.iter().find(|x| x.0 == t).map(|x| x.2));
-                    let s0 = saved.map(|s| s[kv].1).unwrap_or([0; 3]);
-                    let back_old = [-s0[0], -s0[1], -s0[2]];
                     match (0..4).find(|&j| mesh.adj[u as usize][j] == (t, back_old)) {
                         Some(j) => {
                             mesh.save(u);
