@@ -80,6 +80,12 @@ fn us(s: f64) -> String {
     format!("{:.1} us", s * 1e6)
 }
 
+/// `  what   median ...  p90 ...` of a set of timings (the step and host sections).
+fn median_p90_line(what: &str, x: &mut [f64]) -> String {
+    let (med, p90) = (quantile(x, 0.5), quantile(x, 0.9));
+    format!("  {what:<24} median {:>10}  p90 {:>10}", us(med), us(p90))
+}
+
 /// Today's UTC date and time from the system clock (civil calendar from days since 1970).
 fn utc_now() -> String {
     let secs = SystemTime::now()
@@ -282,9 +288,7 @@ fn bench_step(b: &Budget) -> Result<(), String> {
         if x.is_empty() {
             continue;
         }
-        let med = quantile(x, 0.5);
-        let p90 = quantile(x, 0.9);
-        println!("  {what:<24} median {:>10}  p90 {:>10}", us(med), us(p90));
+        println!("{}", median_p90_line(what, x));
     }
     println!(
         "  refresh outcomes: {kept} kept, {repaired} repaired ({flips} flips), {rebuilt} rebuilt"
@@ -440,14 +444,7 @@ fn bench_host(b: &Budget) -> Result<(), String> {
         ("compute, 1 in 1 out", &mut topo),
         ("Connectivity clone", &mut clone),
     ] {
-        let med = quantile(x, 0.5);
-        let p90 = quantile(x, 0.9);
-        println!(
-            "  {what:<24} median {:>10}  p90 {:>10}  ({} calls)",
-            us(med),
-            us(p90),
-            x.len()
-        );
+        println!("{}  ({} calls)", median_p90_line(what, x), x.len());
     }
     println!(
         "  of the {} topology changes, {topo_rebuilt} were rebuilt (the others followed incrementally)",
