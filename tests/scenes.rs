@@ -245,3 +245,65 @@ fn resumed_run_continues_bit_for_bit() {
     let _ = std::fs::remove_dir_all(&a);
     let _ = std::fs::remove_dir_all(&b);
 }
+
+#[test]
+fn migration_measurements_resume_bit_for_bit() {
+    // The migration scene's tracker state travels in the checkpoint: 1.2 h uninterrupted against 0.6 h
+    // with checkpoints every 0.3 h, then --resume to 1.2 h. Measured from t = 0, so that the z histograms
+    // and the per-cell speeds (kept after 1 h in a bin) are filled.
+    let mut s = scene("migration");
+    s.variants.retain(|v| v.name == "deformable");
+    s.sample_every = 0.1;
+    s.migration = Some(epithelium::scene::migration::MigrationConfig {
+        from: 0.0,
+        track_every: 0.05,
+        speed_bin: 1.0,
+    });
+    let (a, b) = (scratch("mig-a"), scratch("mig-b"));
+    let mut cfg = RunConfig {
+        out: a.clone(),
+        realisations: Some(1),
+        seed: None,
+        duration: Some(1.2),
+        frames: false,
+        progress: false,
+        threads: 1,
+        checkpoint_every: None,
+        resume: false,
+    };
+    let whole = run_scene(&s, &cfg).unwrap();
+    cfg.out = b.clone();
+    cfg.duration = Some(0.6);
+    cfg.checkpoint_every = Some(0.3);
+    run_scene(&s, &cfg).unwrap();
+    cfg.duration = Some(1.2);
+    cfg.resume = true;
+    let resumed = run_scene(&s, &cfg).unwrap();
+    let (w, r) = (
+        whole.realisations[0].migration.as_ref().unwrap(),
+        resumed.realisations[0].migration.as_ref().unwrap(),
+    );
+    assert_eq!(w.samples, 12, "samples at 0.1, ..., 1.2 h (after `from`)");
+    assert!(
+        w.speeds.iter().map(|v| v.len()).sum::<usize>() > 100,
+        "speeds of cells tracked >= 1 h in a bin"
+    );
+    assert_eq!(w, r);
+    for f in [
+        "deformable/r0.csv",
+        "migration_summary.csv",
+        "migration_speed.csv",
+        "z_by_x.csv",
+    ] {
+        assert_eq!(
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    for f in ["z_distribution.png", "migration_speed.png"] {
+        assert!(a.join(f).exists(), "{f}");
+    }
+    let _ = std::fs::remove_dir_all(&a);
+    let _ = std::fs::remove_dir_all(&b);
+}

@@ -201,6 +201,33 @@ fn cmd_run(args: &[String]) -> Result<String, String> {
             v.name
         ));
     }
+    if scene.migration.is_some() {
+        let rep =
+            epithelium::scene::migration_report::summarise(&res).map_err(|e| e.to_string())?;
+        msg.push_str(&format!(
+            "\n  migration (from {} h; written: migration_*.csv, z_by_x.csv, migration_ks.txt, \
+             z_distribution.png, migration_times.png, migration_speed.png):",
+            scene.migration.map_or(0.0, |c| c.from)
+        ));
+        for v in &rep.variants {
+            msg.push_str(&format!(
+                "\n  {}: {} transits, median migration time {:.2} h; epithelial z range {:.3} CD \
+                 (central 98%), {:.3} CD (all), median z across x varies by {:.3} CD",
+                v.name,
+                v.times.len(),
+                v.median_time,
+                v.z_range_98,
+                v.z_range_full,
+                v.z_profile_range
+            ));
+        }
+        if let Some((d, p)) = rep.ks {
+            msg.push_str(&format!(
+                "\n  two-sample KS of the migration times ({} against {}): D = {d:.4}, p = {p:.4}",
+                rep.variants[0].name, rep.variants[1].name
+            ));
+        }
+    }
     Ok(msg)
 }
 

@@ -22,6 +22,10 @@
 //! [constraints]                 # z_anchor = false, pin = false (fixed geometry)
 //! [variants.deformable]         # overrides: params = {...}, turnover = {...}, constraints = {...},
 //!                               # method = "rk4", tolerance = ... (else run.method, run.tolerance)
+//! [measure.migration]           # the migration experiment's measurements (scene::migration):
+//! from = 120.0                  # h, start of the measured window
+//! track_every = 0.1             # h, cell tracking interval (run.sample_every must be a multiple)
+//! speed_bin = 1.0               # CD, x bins of the speed profile
 //! ```
 
 use std::collections::BTreeMap;
@@ -34,6 +38,7 @@ use crate::integrate::Method;
 use crate::lifecycle::{Proliferation, Turnover};
 use crate::params::Params;
 use crate::scene::lattice::{check_perturbation, LatticeSize};
+use crate::scene::migration::MigrationConfig;
 
 #[derive(Debug, Deserialize, Clone)]
 #[serde(deny_unknown_fields)]
@@ -51,6 +56,22 @@ struct RawScene {
     constraints: RawConstraints,
     #[serde(default)]
     variants: BTreeMap<String, RawVariant>,
+    #[serde(default)]
+    measure: RawMeasure,
+}
+
+#[derive(Debug, Deserialize, Clone, Default)]
+#[serde(deny_unknown_fields)]
+struct RawMeasure {
+    migration: Option<RawMigration>,
+}
+
+#[derive(Debug, Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+struct RawMigration {
+    from: Option<f64>,
+    track_every: Option<f64>,
+    speed_bin: Option<f64>,
 }
 
 #[derive(Debug, Deserialize, Clone)]
@@ -150,6 +171,8 @@ pub struct Scene {
     pub method: Method,
     /// At least one; a scene without `[variants]` has one variant named after the scene.
     pub variants: Vec<Variant>,
+    /// The migration measurements (`[measure.migration]`), when the scene asks for them.
+    pub migration: Option<MigrationConfig>,
 }
 
 /// Sets every key of `map`. `Params::set` checks each value against the others, so a key that a later one
@@ -306,6 +329,42 @@ impl Scene {
                 )));
             }
         }
+        let migration = match &raw.measure.migration {
+            None => None,
+            Some(m) => {
+                let d = MigrationConfig::default();
+                let c = MigrationConfig {
+                    from: m.from.unwrap_or(d.from),
+                    track_every: m.track_every.unwrap_or(d.track_every),
+                    speed_bin: m.speed_bin.unwrap_or(d.speed_bin),
+                };
+                let mctx = format!("{ctx}: [measure.migration]");
+                positive(c.track_every, "track_every", &mctx)?;
+                positive(c.speed_bin, "speed_bin", &mctx)?;
+                if !(c.from.is_finite() && c.from >= 0.0) {
+                    return Err(Error::invalid(format!(
+                        "{mctx}: key `from` = {} must be finite and >= 0",
+                        c.from
+                    )));
+                }
+                for v in &variants {
+                    let dt = v.params.dt;
+                    let track = (c.track_every / dt).round();
+                    let sample = (raw.run.sample_every / dt).round();
+                    if track < 1.0
+                        || (track * dt - c.track_every).abs() > 1e-9 * c.track_every
+                        || sample % track != 0.0
+                    {
+                        return Err(Error::invalid(format!(
+                            "{mctx}: key `track_every` = {}: must be a multiple of `dt` = {} (variant \
+                             `{}`) that divides `run.sample_every` = {}",
+                            c.track_every, dt, v.name, raw.run.sample_every
+                        )));
+                    }
+                }
+                Some(c)
+            }
+        };
         Ok(Scene {
             name: raw.name,
             description: raw.description,
@@ -318,6 +377,7 @@ impl Scene {
             frame_every: raw.run.frame_every,
             method,
             variants,
+            migration,
         })
     }
 

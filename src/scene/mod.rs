@@ -5,4 +5,7 @@ pub mod calibration;
 pub mod figures;
 pub mod file;
 pub mod lattice;
+pub mod migration;
+pub mod migration_report;
 pub mod run;
+pub mod stats;

@@ -13,6 +13,7 @@ use crate::io::vtk::{write_atomic, write_vtu, PointData};
 use crate::model::{Model, StepOptions};
 use crate::scene::file::{Scene, Variant};
 use crate::scene::lattice::new_lattice;
+use crate::scene::migration::{MigrationData, Tracker};
 use crate::tissue::Kind;
 
 /// One row of a realisation's time series.
@@ -41,6 +42,8 @@ pub struct Realisation {
     pub index: u32,
     pub seed: u64,
     pub samples: Vec<Sample>,
+    /// The migration measurements, when the scene asks for them (`[measure.migration]`).
+    pub migration: Option<MigrationData>,
 }
 
 /// How to run a scene.
@@ -244,7 +247,7 @@ pub fn run_realisation(
     let dt = v.params.dt;
     let steps_total = (duration / dt).round() as u64;
     let every = ((scene.sample_every / dt).round() as u64).max(1);
-    // Resume: the model and the samples so far from the checkpoint.
+    // Resume: the model, the samples so far and the migration tracker from the checkpoint.
     let resumed = match checkpoint {
         Some((path, _, true)) if path.exists() => {
             let bytes =
@@ -255,20 +258,54 @@ pub fn run_realisation(
             m.set_method(v.method)?;
             let text = String::from_utf8(user)
                 .map_err(|_| Error::Io(format!("{}: samples are not text", path.display())))?;
-            Some((m, parse_csv(&text)?))
+            let (series, tracker) = match text.find(TRACKER_MARK) {
+                Some(k) => (&text[..k + 1], Some(&text[k + 1..])),
+                None => (text.as_str(), None),
+            };
+            let tracker = match (scene.migration, tracker) {
+                (None, _) => None,
+                (Some(_), Some(tt)) => Some(
+                    Tracker::from_text(tt)
+                        .map_err(|e| Error::Io(format!("{}: {e}", path.display())))?,
+                ),
+                (Some(_), None) => {
+                    return Err(Error::Io(format!(
+                        "{}: the scene measures migration but the checkpoint has no tracker state",
+                        path.display()
+                    )))
+                }
+            };
+            Some((m, parse_csv(series)?, tracker))
         }
         _ => None,
     };
-    let (mut m, mut samples, mut done) = match resumed {
-        Some((m, samples)) => {
+    let (mut m, mut samples, mut tracker, mut done) = match resumed {
+        Some((m, samples, tracker)) => {
             let done = m.tissue().steps();
-            (m, samples, done)
+            (m, samples, tracker, done)
         }
         None => {
             let mut m = build_model(scene, v, seed)?;
             let first = sample(&mut m)?;
-            (m, vec![first], 0)
+            let tracker = match scene.migration {
+                Some(c) => Some(Tracker::new(c, m.tissue())?),
+                None => None,
+            };
+            (m, vec![first], tracker, 0)
         }
+    };
+    // Steps between observations: the tracking interval when migration is measured (it divides the
+    // sampling interval: checked by the scene), else the sampling interval.
+    let chunk = match scene.migration {
+        Some(c) => ((c.track_every / dt).round() as u64).clamp(1, every),
+        None => every,
+    };
+    let user_bytes = |samples: &[Sample], tracker: &Option<Tracker>| {
+        let mut s = csv(samples);
+        if let Some(t) = tracker {
+            s.push_str(&t.to_text());
+        }
+        s.into_bytes()
     };
     let frame_every = if scene.frame_every > 0.0 {
         ((scene.frame_every / dt).round() as u64).max(1)
@@ -288,14 +325,20 @@ pub fn run_realisation(
     };
     frame(&m, done, &mut frames)?;
     while done < steps_total {
-        let k = every.min(steps_total - done);
+        let k = chunk.min(steps_total - done);
         m.step(k)?;
         done += k;
+        if let Some(t) = tracker.as_mut() {
+            t.observe(m.tissue(), done % every == 0);
+        }
+        if done % every != 0 && done < steps_total {
+            continue;
+        }
         samples.push(sample(&mut m)?);
         frame(&m, done, &mut frames)?;
         if let Some((path, ck_every, _)) = checkpoint {
             if ck_every > 0 && done % ck_every == 0 && done < steps_total {
-                write_atomic(path, &m.checkpoint(csv(&samples).into_bytes()))?;
+                write_atomic(path, &m.checkpoint(user_bytes(&samples, &tracker)))?;
             }
         }
         progress(done as f64 / steps_total as f64);
@@ -310,8 +353,12 @@ pub fn run_realisation(
         index,
         seed,
         samples,
+        migration: tracker.map(Tracker::finish),
     })
 }
+
+/// Where a checkpoint's tracker state starts, after its time series.
+const TRACKER_MARK: &str = "\nmigration-tracker ";
 
 /// Mean and 95% confidence interval of the mean (Student t) of `x`.
 pub fn mean_ci(x: &[f64]) -> (f64, f64, f64) {
@@ -496,6 +543,9 @@ pub fn run_scene(scene: &Scene, cfg: &RunConfig) -> Result<SceneResult> {
     };
     write_summary(&res, &cfg.out)?;
     crate::scene::figures::write_curvature_figure(&res, &cfg.out)?;
+    if scene.migration.is_some() {
+        crate::scene::migration_report::write(&res, &cfg.out)?;
+    }
     Ok(res)
 }
 
