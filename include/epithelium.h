@@ -72,6 +72,26 @@
 #define BAND_ALPHA 0.22
 
 /**
+ * Width (CD) of the x and y bins of the z distributions.
+ */
+#define XY_BIN 0.25
+
+/**
+ * Height (CD) of the z bins of the z distributions.
+ */
+#define Z_BIN 0.02
+
+/**
+ * The z distributions cover `z_ref +- Z_HALF` (CD).
+ */
+#define Z_HALF 2.5
+
+/**
+ * A cell's speed in a bin is kept when it was tracked there for at least this long (h).
+ */
+#define MIN_BIN_TIME 1.0
+
+/**
  * Marks "no sister" in [`Tissue::sisters`].
  */
 #define NO_SISTER UINT64_MAX
@@ -194,9 +214,18 @@ typedef struct {
    */
   double bending_delta;
   /**
+   * `S^E` from a triangulation of the cells alone: 0, the default, takes `S^E` from the one
+   * triangulation of all nodes, ghosts included (MODEL.md); 1 takes it from a second triangulation of
+   * the epithelial and stromal cells only, as the published code did, so that a ghost that slips
+   * between epithelial cells cannot open a hole in the surface (see the README: holes make `|G_j|`
+   * large and tear the deformable sheet). Springs always use the triangulation of all nodes. Not
+   * MODEL.md's definition: an option that must be named. (Added in the second reserved slot.)
+   */
+  double surface_from_cells;
+  /**
    * Reserved for parameters of later ABI-compatible versions; must be zero.
    */
-  double reserved[23];
+  double reserved[22];
 } epi_params;
 
 /**

@@ -39,6 +39,22 @@ pub struct Connectivity {
     scratch: (Vec<f64>, Vec<f64>, Vec<(u32, u8)>),
     /// Counters of the checks made (diagnostics and benchmarks).
     stats: CheckStats,
+    /// `S^E` from a triangulation of the cells alone (parameter `surface_from_cells`), when on.
+    cells: Option<Box<CellsSurface>>,
+}
+
+/// The option `surface_from_cells`: a second triangulation, of the cells alone (no ghosts), maintained
+/// beside the main one; `S^E` is taken from it (as the published code did), so that a ghost slipping
+/// between epithelial cells cannot open a hole in the surface. Springs keep the main triangulation.
+#[derive(Clone, Debug)]
+struct CellsSurface {
+    conn: Connectivity,
+    /// Index in the tissue of the sub-triangulation's node `k` (the non-ghost nodes, in order).
+    index: Vec<u32>,
+    z_gap: f64,
+    /// Scratch: the cells' positions and kinds.
+    pos: Vec<Vec3>,
+    kinds: Vec<Kind>,
 }
 
 /// What the Delaunay checks of a connectivity have done since it was built.
@@ -126,9 +142,54 @@ impl Connectivity {
             cert: None,
             scratch: (Vec::new(), Vec::new(), Vec::new()),
             stats: CheckStats::default(),
+            cells: None,
         };
         c.reframe();
         Ok(c)
+    }
+
+    /// Switches the option `surface_from_cells` on or off for the tissue at `pos`, `kinds`: on, `S^E` is
+    /// taken from a triangulation of the cells alone (built here and maintained with this one); off, from
+    /// this triangulation of all nodes (MODEL.md). On error nothing changes.
+    pub fn set_surface_from_cells(
+        &mut self,
+        on: bool,
+        pos: &[Vec3],
+        kinds: &[Kind],
+        z_gap: f64,
+    ) -> Result<()> {
+        if !on {
+            self.cells = None;
+            self.reframe();
+            return Ok(());
+        }
+        let c = CellsSurface::build(pos, kinds, self.tri.periodic_box(), z_gap)?;
+        self.cells = Some(Box::new(c));
+        self.reframe();
+        Ok(())
+    }
+
+    /// Whether `S^E` comes from the triangulation of the cells alone (option `surface_from_cells`).
+    pub fn surface_from_cells(&self) -> bool {
+        self.cells.is_some()
+    }
+
+    /// Brings the cells-only triangulation (when on) to `pos`: refreshed when the node set is the one it
+    /// was built for (`same_nodes`), else rebuilt.
+    fn sync_cells(&mut self, pos: &[Vec3], kinds: &[Kind], same_nodes: bool) -> Result<()> {
+        let Some(c) = self.cells.as_mut() else {
+            return Ok(());
+        };
+        let bbox = self.tri.periodic_box();
+        if same_nodes && pos.len() == self.wrap_shift.len() {
+            c.pos.clear();
+            c.pos.extend(c.index.iter().map(|&i| pos[i as usize]));
+            c.conn.refresh(&c.pos, &c.kinds)?;
+        } else {
+            **c = CellsSurface::build(pos, kinds, bbox, c.z_gap)?;
+        }
+        self.reframe();
+        Ok(())
     }
 
     /// Brings the connectivity up to date with moved nodes: kept when it is still Delaunay
@@ -136,6 +197,13 @@ impl Connectivity {
     /// (`PeriodicDelaunay::repair_mapped`), or, when that cannot be done (a tetrahedron inverted, a face
     /// no flip removes), repaired or rebuilt by the triangulation's `update`. On error nothing changes.
     pub fn refresh(&mut self, pos: &[Vec3], kinds: &[Kind]) -> Result<UpdateOutcome> {
+        let outcome = self.refresh_all_nodes(pos, kinds)?;
+        self.sync_cells(pos, kinds, true)?;
+        Ok(outcome)
+    }
+
+    /// [`Connectivity::refresh`] of the triangulation of all nodes.
+    fn refresh_all_nodes(&mut self, pos: &[Vec3], kinds: &[Kind]) -> Result<UpdateOutcome> {
         match self.check(pos) {
             Check::Delaunay => return Ok(UpdateOutcome::Kept),
             Check::Fails(seeds) => {
@@ -195,7 +263,10 @@ impl Connectivity {
         kinds: &[Kind],
     ) -> std::result::Result<(), crate::delaunay::Refused> {
         let sources: Vec<Option<usize>> = parents.iter().map(|&p| Some(p)).collect();
-        self.follow(parents, &sources, removed, pos, kinds)
+        self.follow(parents, &sources, removed, pos, kinds)?;
+        self.sync_cells(pos, kinds, false).map_err(|_| {
+            crate::delaunay::Refused("the cells-only triangulation could not be rebuilt")
+        })
     }
 
     /// As [`Connectivity::follow_events`] for a node set changed by a host: the old nodes with
@@ -208,7 +279,10 @@ impl Connectivity {
         pos: &[Vec3],
         kinds: &[Kind],
     ) -> std::result::Result<(), crate::delaunay::Refused> {
-        self.follow(&[], &vec![None; appended], removed, pos, kinds)
+        self.follow(&[], &vec![None; appended], removed, pos, kinds)?;
+        self.sync_cells(pos, kinds, false).map_err(|_| {
+            crate::delaunay::Refused("the cells-only triangulation could not be rebuilt")
+        })
     }
 
     /// `parents` re-inserted at their own index, `sources.len()` nodes appended (each with the wrap
@@ -337,6 +411,15 @@ impl Connectivity {
             }
         }));
         self.surface.clear();
+        if let Some(c) = &self.cells {
+            // The cells-only triangulation's S^E is already in the stored frame: map its nodes.
+            self.surface
+                .extend(c.conn.surface.iter().map(|t| PeriodicTriangle {
+                    v: t.v.map(|k| c.index[k as usize]),
+                    shift: t.shift,
+                }));
+            return;
+        }
         self.surface.extend(self.tri_surface.iter().map(|t| {
             let mut shift = [[0; 2]; 3];
             for k in 0..3 {
@@ -358,6 +441,10 @@ impl Connectivity {
         for (s, r) in self.wrap_shift.iter_mut().zip(removed) {
             s[0] -= r[0];
             s[1] -= r[1];
+        }
+        if let Some(c) = self.cells.as_mut() {
+            let sub: Vec<Shift> = c.index.iter().map(|&i| removed[i as usize]).collect();
+            c.conn.apply_wraps(&sub);
         }
         self.reframe();
     }
@@ -515,11 +602,30 @@ impl Connectivity {
     }
 }
 
+impl CellsSurface {
+    /// The triangulation of the non-ghost nodes of `pos`, `kinds`.
+    fn build(pos: &[Vec3], kinds: &[Kind], bbox: PeriodicBox, z_gap: f64) -> Result<CellsSurface> {
+        let index: Vec<u32> = (0..kinds.len() as u32)
+            .filter(|&i| kinds[i as usize] != Kind::Ghost)
+            .collect();
+        let cpos: Vec<Vec3> = index.iter().map(|&i| pos[i as usize]).collect();
+        let ckinds: Vec<Kind> = index.iter().map(|&i| kinds[i as usize]).collect();
+        Ok(CellsSurface {
+            conn: Connectivity::build(&cpos, &ckinds, bbox, z_gap)?,
+            pos: cpos,
+            kinds: ckinds,
+            index,
+            z_gap,
+        })
+    }
+}
+
 /// `S^E` of a triangulation, in the triangulation's (wrapped) frame: faces with three epithelial vertices
 /// and a stromal opposite vertex, deduplicated (a triangle with stromal tetrahedra on both sides is listed
-/// once), oriented away from the first stromal tetrahedron found. Faces across the z gap are never part of
-/// it (the ghost layers keep the epithelium away from the gap; such a face would join the sheet's top and
-/// bottom through the closure and is skipped).
+/// once), oriented away from the first stromal tetrahedron found. Faces across the z gap, and faces whose
+/// stromal vertex is across it, are never part of it (the ghost layers keep the epithelium away from the
+/// gap; such a face would join the sheet's top and bottom through the closure and is skipped; in a
+/// triangulation of the cells alone the epithelium's top faces meet the lowest stromal layer that way).
 pub fn epithelial_surface(tri: &PeriodicDelaunay, kinds: &[Kind]) -> Vec<PeriodicTriangle> {
     let kind = |im: &Image| kinds[im.0 as usize];
     let mut found: Vec<([Image; 3], PeriodicTriangle)> = Vec::new();
@@ -531,7 +637,7 @@ pub fn epithelial_surface(tri: &PeriodicDelaunay, kinds: &[Kind]) -> Vec<Periodi
             continue;
         }
         let z0 = f.vertices[0].1[2];
-        if f.vertices.iter().any(|v| v.1[2] != z0) {
+        if f.vertices.iter().any(|v| v.1[2] != z0) || f.opposite.1[2] != z0 {
             continue;
         }
         // The face's normal points at the stromal vertex: reverse it so that it points away, then rotate

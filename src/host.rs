@@ -112,7 +112,11 @@ fn connect_node_set(
             return Ok((c, false));
         }
     }
-    Ok((Connectivity::build(pos, kinds, bbox, params.z_gap)?, true))
+    let mut c = Connectivity::build(pos, kinds, bbox, params.z_gap)?;
+    if params.surface_from_cells != 0.0 {
+        c.set_surface_from_cells(true, pos, kinds, params.z_gap)?;
+    }
+    Ok((c, true))
 }
 
 /// The incremental path of [`connect_node_set`], or `None` when it does not apply or is refused.

@@ -97,7 +97,18 @@ impl Model {
             t.params().z_gap,
             "positions",
         )?;
-        Connectivity::build(t.positions(), t.kinds(), t.periodic_box(), t.params().z_gap)
+        let mut c =
+            Connectivity::build(t.positions(), t.kinds(), t.periodic_box(), t.params().z_gap)?;
+        Self::surface_option(&mut c, t)?;
+        Ok(c)
+    }
+
+    /// Switches the connectivity to the option `surface_from_cells` when the tissue's parameters ask.
+    fn surface_option(c: &mut Connectivity, t: &Tissue) -> Result<()> {
+        if t.params().surface_from_cells != 0.0 {
+            c.set_surface_from_cells(true, t.positions(), t.kinds(), t.params().z_gap)?;
+        }
+        Ok(())
     }
 
     /// Number of nodes.
@@ -236,13 +247,14 @@ impl Model {
             tissue.params().z_gap,
             "positions",
         )?;
-        let conn = Connectivity::build_with_period(
+        let mut conn = Connectivity::build_with_period(
             tissue.positions(),
             tissue.kinds(),
             tissue.periodic_box(),
             tissue.params().z_gap,
             Some(x.lz),
         )?;
+        Self::surface_option(&mut conn, &tissue)?;
         let mut m = Model::new_with(tissue, conn);
         m.options = StepOptions {
             turnover: Turnover {

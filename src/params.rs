@@ -58,8 +58,15 @@ pub struct Params {
     /// `G_j = 0` (a flat vertex then holds the energy `beta delta^alpha`). Not the paper's model: an option
     /// that must be named. (Added in the first reserved slot: the layout of ABI version 1 is unchanged.)
     pub bending_delta: f64,
+    /// `S^E` from a triangulation of the cells alone: 0, the default, takes `S^E` from the one
+    /// triangulation of all nodes, ghosts included (MODEL.md); 1 takes it from a second triangulation of
+    /// the epithelial and stromal cells only, as the published code did, so that a ghost that slips
+    /// between epithelial cells cannot open a hole in the surface (see the README: holes make `|G_j|`
+    /// large and tear the deformable sheet). Springs always use the triangulation of all nodes. Not
+    /// MODEL.md's definition: an option that must be named. (Added in the second reserved slot.)
+    pub surface_from_cells: f64,
     /// Reserved for parameters of later ABI-compatible versions; must be zero.
-    pub reserved: [f64; 23],
+    pub reserved: [f64; 22],
 }
 
 /// The paper's and MODEL.md's values.
@@ -86,7 +93,8 @@ pub const DEFAULT_PARAMS: Params = Params {
     migratory_half_width: 5.5,
     z_gap: 3.0,
     bending_delta: 0.0,
-    reserved: [0.0; 23],
+    surface_from_cells: 0.0,
+    reserved: [0.0; 22],
 };
 
 impl Default for Params {
@@ -104,6 +112,8 @@ enum Domain {
     NonNegative,
     /// `>= 1` (the bending exponent: below 1 the force `|G|^(alpha - 1)` is unbounded as a vertex flattens)
     AtLeastOne,
+    /// `0` or `1` (a switch)
+    Switch,
 }
 
 type Field = (
@@ -142,6 +152,7 @@ const FIELDS: &[Field] = fields![
     migratory_half_width: NonNegative,
     z_gap: Positive,
     bending_delta: NonNegative,
+    surface_from_cells: Switch,
 ];
 
 impl Params {
@@ -244,6 +255,9 @@ fn check_domain(name: &str, dom: Domain, v: f64) -> Result<()> {
         ))),
         Domain::NonNegative if v < 0.0 => Err(Error::invalid(format!(
             "parameter `{name}` = {v} must be >= 0"
+        ))),
+        Domain::Switch if v != 0.0 && v != 1.0 => Err(Error::invalid(format!(
+            "parameter `{name}` = {v} must be 0 (off) or 1 (on)"
         ))),
         _ => Ok(()),
     }

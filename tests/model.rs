@@ -266,3 +266,110 @@ fn connectivity_after_divisions_and_deaths_equals_a_fresh_build() {
         m.events()
     );
 }
+
+/// Edges of `S^E` that are not in exactly two of its triangles (0 for a closed surface).
+fn open_edges(s: &[epithelium::geometry::PeriodicTriangle]) -> usize {
+    let mut edges = std::collections::HashMap::new();
+    for t in s {
+        for k in 0..3 {
+            let (a, b) = (
+                (t.v[k], t.shift[k]),
+                (t.v[(k + 1) % 3], t.shift[(k + 1) % 3]),
+            );
+            let (a, b) = if a.0 <= b.0 { (a, b) } else { (b, a) };
+            *edges
+                .entry((a.0, b.0, [b.1[0] - a.1[0], b.1[1] - a.1[1]]))
+                .or_insert(0) += 1;
+        }
+    }
+    edges.values().filter(|&&c| c != 2).count()
+}
+
+/// The option `surface_from_cells`: on the paper's perturbed relaxation lattices, where a ghost that slips
+/// between epithelial cells opens holes in MODEL.md's S^E (taken from the one triangulation of all nodes),
+/// the S^E of the cells-only triangulation is a closed surface with `2 Nx Ny` triangles; on the flat
+/// lattice both are the same surface; the springs do not change.
+#[test]
+fn surface_from_cells_closes_the_holes_of_the_all_node_surface() {
+    let s = LatticeSize {
+        nx: 8,
+        ny: 10,
+        nz: 2,
+        ng: 1,
+    };
+    let mut on = Params::default();
+    on.set("surface_from_cells", 1.0).unwrap();
+    assert!(on.set("surface_from_cells", 0.5).is_err());
+    let (mut holes_all, mut holes_cells) = (0, 0);
+    for seed in 1..=5 {
+        let a = Model::new(new_lattice(s, [0.25; 3], Params::default(), seed).unwrap()).unwrap();
+        let b = Model::new(new_lattice(s, [0.25; 3], on, seed).unwrap()).unwrap();
+        assert!(b.connectivity().surface_from_cells() && !a.connectivity().surface_from_cells());
+        assert_eq!(
+            a.edges(),
+            b.edges(),
+            "seed {seed}: springs use the same edges"
+        );
+        holes_all += (open_edges(a.surface()) > 0) as usize;
+        holes_cells += (open_edges(b.surface()) > 0) as usize;
+        assert_eq!(b.surface().len(), 2 * 8 * 10, "seed {seed}");
+        let kinds = b.tissue().kinds();
+        assert!(b
+            .surface()
+            .iter()
+            .all(|t| t.v.iter().all(|&v| kinds[v as usize] == Kind::Epithelial)));
+    }
+    assert!(
+        holes_all >= 3,
+        "the all-node S^E had holes in only {holes_all} of 5 tissues"
+    );
+    assert_eq!(holes_cells, 0, "the cells-only S^E had holes");
+    // The flat lattice: the same triangles either way.
+    let a = Model::new(new_lattice(s, [0.0; 3], Params::default(), 1).unwrap()).unwrap();
+    let b = Model::new(new_lattice(s, [0.0; 3], on, 1).unwrap()).unwrap();
+    assert_eq!(a.surface(), b.surface());
+}
+
+/// With `surface_from_cells` on, the maintained cells-only S^E (refreshed every step, rebuilt when the
+/// node set changes) is the S^E of a fresh build, at every step of a renewing deformable tissue with
+/// divisions and deaths.
+#[test]
+fn maintained_cells_only_surface_equals_a_fresh_build() {
+    use epithelium::scene::file::Scene;
+    use epithelium::scene::run::build_model;
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/renewing.toml"))
+            .unwrap();
+    let scene = Scene::parse(&text, "scenes/renewing.toml").unwrap();
+    let mut v = scene
+        .variants
+        .iter()
+        .find(|v| v.name == "deformable")
+        .unwrap()
+        .clone();
+    v.params.set("surface_from_cells", 1.0).unwrap();
+    let mut m = build_model(&scene, &v, 7).unwrap();
+    let mut event_steps = 0;
+    for step in 0..600 {
+        let before = m.events();
+        m.step(1).unwrap();
+        let after = m.events();
+        event_steps += (after.divisions + after.apoptotic_removals + after.anoikis_removals
+            > before.divisions + before.apoptotic_removals + before.anoikis_removals)
+            as usize;
+        if step % 10 != 0 {
+            continue;
+        }
+        let t = m.tissue();
+        let mut c = m.connectivity().clone();
+        c.refresh(t.positions(), t.kinds()).unwrap();
+        let fresh = Model::new(t.clone()).unwrap();
+        assert_eq!(
+            c.surface(),
+            fresh.surface(),
+            "step {step}: the maintained cells-only S^E differs from a fresh build"
+        );
+        assert_eq!(open_edges(c.surface()), 0, "step {step}: S^E has holes");
+    }
+    assert!(event_steps >= 3, "only {event_steps} event steps");
+}

@@ -91,7 +91,7 @@ class LibraryError(ImportError):
 
 
 class _Params(Structure):
-    """``epi_params`` of ABI version 1 (21 named doubles and 23 reserved ones)."""
+    """``epi_params`` of ABI version 1 (22 named doubles and 22 reserved ones)."""
 
     _fields_ = [
         (name, c_double)
@@ -117,8 +117,9 @@ class _Params(Structure):
             "migratory_half_width",
             "z_gap",
             "bending_delta",
+            "surface_from_cells",
         )
-    ] + [("reserved", c_double * 23)]
+    ] + [("reserved", c_double * 22)]
 
 
 class _Events(Structure):
