@@ -33,6 +33,18 @@ impl Error {
     pub fn invalid(msg: impl Into<String>) -> Self {
         Error::InvalidArgument(msg.into())
     }
+
+    /// The same error with `ctx` (e.g. which run and when) before its message; the kind is kept.
+    pub fn context(self, ctx: &str) -> Self {
+        match self {
+            Error::InvalidArgument(m) => Error::InvalidArgument(format!("{ctx}: {m}")),
+            Error::Numerical(m) => Error::Numerical(format!("{ctx}: {m}")),
+            Error::Geometry(m) => Error::Geometry(format!("{ctx}: {m}")),
+            Error::Callback(m) => Error::Callback(format!("{ctx}: {m}")),
+            Error::Io(m) => Error::Io(format!("{ctx}: {m}")),
+            other => other,
+        }
+    }
 }
 
 impl fmt::Display for Error {

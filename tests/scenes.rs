@@ -104,11 +104,16 @@ fn same_seed_same_csv_bit_for_bit() {
     let _ = std::fs::remove_dir_all(&b);
 }
 
+/// The renewing must-show on a shortened run (1 realisation, 14 h: the window 12-14 h of the paper's
+/// 12-48 h; the full run: `cargo run --release -- run scenes/renewing.toml --out out/renewing`). The scene
+/// takes S^E from the cells-only triangulation (`surface_from_cells`); with MODEL.md's all-node S^E the
+/// deformable sheet tears after ~1.5 h (see `surface_from_cells_closes_the_holes_of_the_all_node_surface`).
 #[test]
-#[ignore = "known failure, see the issue 5 note: holes open in S^E near apoptotic cells and the deformable sheet tears after about 1.5 h"]
 fn renewing_deformable_stays_flatter_than_base_and_keeps_its_count() {
     let out = scratch("renewing");
-    let res = run(&scene("renewing"), &out, 1, 14.0);
+    let s = scene("renewing");
+    assert!(s.variants.iter().all(|v| v.params.surface_from_cells == 1.0));
+    let res = run(&s, &out, 1, 14.0);
     let mean = |v: &str| {
         let r = &res.of(v)[0];
         let w: Vec<f64> = r
@@ -119,13 +124,33 @@ fn renewing_deformable_stays_flatter_than_base_and_keeps_its_count() {
             .collect();
         w.iter().sum::<f64>() / w.len() as f64
     };
-    assert!(mean("deformable") * 10.0 <= mean("base"));
+    let (base, deformable) = (mean("base"), mean("deformable"));
+    eprintln!("renewing 12-14 h: mean |G| base {base:.3e}, deformable {deformable:.3e}");
+    assert!(
+        deformable * 10.0 <= base,
+        "deformable {deformable} not tenfold below base {base}"
+    );
+    // The count of living epithelial cells (not apoptotic): a dying cell is still epithelial for the
+    // hour of its apoptosis, so the count with them runs up to ~1 h of divisions (~7) above the start.
     let r = &res.of("deformable")[0];
-    let e0 = r.samples[0].kinds[2] as f64;
-    assert!(r
+    let living = |s: &epithelium::scene::run::Sample| (s.states[0] + s.states[1]) as f64;
+    let e0 = living(&r.samples[0]);
+    let worst = r
         .samples
         .iter()
-        .all(|s| (s.kinds[2] as f64 - e0).abs() <= 0.1 * e0));
+        .map(|s| (living(s) - e0).abs())
+        .fold(0.0, f64::max);
+    let all = r.samples.iter().map(|s| s.kinds[2]);
+    eprintln!(
+        "renewing 0-14 h: living epithelial cells within {worst} of {e0}; all epithelial {}..{}",
+        all.clone().min().unwrap_or(0),
+        all.max().unwrap_or(0)
+    );
+    assert!(
+        worst <= 0.1 * e0,
+        "the living epithelial count strayed by {worst} from {e0}"
+    );
+    let _ = std::fs::remove_dir_all(&out);
 }
 
 #[test]

@@ -326,7 +326,13 @@ pub fn run_realisation(
     frame(&m, done, &mut frames)?;
     while done < steps_total {
         let k = chunk.min(steps_total - done);
-        m.step(k)?;
+        let t0 = m.tissue().time();
+        m.step(k).map_err(|e| {
+            e.context(&format!(
+                "variant `{}` realisation {index} (seed {seed}), in the {k} steps from t = {t0} h",
+                v.name
+            ))
+        })?;
         done += k;
         if let Some(t) = tracker.as_mut() {
             t.observe(m.tissue(), done % every == 0);
