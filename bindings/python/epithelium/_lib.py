@@ -85,6 +85,11 @@ class Error(Exception):
         self.message = message
         super().__init__(f"{self.status_name}: {message}")
 
+    def __reduce__(self):  # type: ignore[no-untyped-def]
+        # Pickled with its three fields (the default would call Error(str(self)) and fail), so that an
+        # error raised in another process (a Dask worker) arrives whole.
+        return (type(self), (self.status, self.message, self.status_name))
+
 
 class LibraryError(ImportError):
     """``libepithelium`` could not be found or loaded, or its C ABI version is not the one expected."""
