@@ -6,7 +6,8 @@
 # Installs what cargo cannot install when it is missing, and says so: Debian's libeigen3-dev, a C++
 # compiler and libclang-dev (for the qhull crate's bindings) (apt-get; as root, or through sudo);
 # python3's venv module (python3-venv) when it is missing;
-# numpy, pytest and the package's build backend from PyPI (pip) into target/pyenv.
+# numpy, pytest, dask[distributed] and matplotlib (for the ensemble tests: a two-worker local cluster, the
+# ensemble command's figure) and the package's build backend from PyPI (pip) into target/pyenv.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -46,6 +47,8 @@ if ! "$venv/bin/python" -c 'import sys' >/dev/null 2>&1; then
 fi
 echo "scripts/test.sh: installing numpy and pytest into $venv (pip, from PyPI when missing)"
 "$venv/bin/python" -m pip install --quiet --disable-pip-version-check numpy pytest
+echo "scripts/test.sh: installing dask[distributed] and matplotlib into $venv for epithelium.ensemble's tests (pip, from PyPI when missing)"
+"$venv/bin/python" -m pip install --quiet --disable-pip-version-check "dask[distributed]>=2024.1" "matplotlib>=3.5"
 echo "scripts/test.sh: installing ./bindings/python (the epithelium package) into $venv"
 rm -rf bindings/python/build # setuptools' in-tree build folder would keep files deleted from the source
 "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --force-reinstall --no-deps ./bindings/python
