@@ -21,7 +21,10 @@ ensemble without a sweep is byte for byte the ``summary.csv`` of ``epithelium ru
 
 Fault tolerance: tasks are submitted with ``retries`` (a task that raises is re-run up to that many times),
 and the scheduler re-runs the tasks of a worker that is lost (its process died, its machine went away) on
-the remaining workers, up to ``distributed.scheduler.allowed-failures`` times (3 by default) per task.
+the remaining workers, up to ``distributed.scheduler.allowed-failures`` times (3 by default) per task. A
+realisation the library refuses (``epithelium.Error``: a numerical blow-up at some sweep point) is not a
+fault but a result of its inputs: the task returns it as a :class:`Failure`, and ``errors`` decides
+("raise", the default, or "skip" to summarise the realisations that ran).
 
 Dask is needed only here, and only when the ensemble is run on a cluster (``serial=True`` runs in this
 process without it): ``pip install "dask[distributed]"`` (``pip install "./bindings/python[ensemble]"``
@@ -52,19 +55,37 @@ from .scene import COLUMNS, Scene, Series, Variant, series_csv
 #: Columns summarised by :meth:`Ensemble.summary_csv` (and the program's ``summary.csv``).
 SUMMARY_HEADER = "t,mean_abs_G,mean_abs_G_lo,mean_abs_G_hi,mean_G,mean_G_lo,mean_G_hi,epithelial"
 
-#: A task: ``task(scene, variant, overrides, seed, duration) -> series``; must be a pure function.
-Task = Callable[[Scene, Variant, Tuple[Tuple[str, float], ...], int, float], Series]
+@dataclass(frozen=True)
+class Failure:
+    """A realisation the library refused (``epithelium.Error``: e.g. ``EPI_ERR_NUMERICAL``, a step that
+    would move a node too far). It is the outcome of the task's inputs, as deterministic as a time
+    series, so it is returned rather than raised: Dask's ``retries`` would only repeat it."""
+
+    point: str
+    seed: int
+    status: int
+    status_name: str
+    message: str
+
+    def error(self) -> _lib.Error:
+        return _lib.Error(self.status, f"realisation of `{self.point}` with seed {self.seed}: {self.message}",
+                          self.status_name)
+
+
+#: A task: ``task(scene, variant, overrides, seed, duration) -> series or Failure``; a pure function.
+Task = Callable[[Scene, Variant, Tuple[Tuple[str, float], ...], int, float], Union[Series, Failure]]
 
 
 def realisation(scene: Scene, variant: Variant, overrides: Tuple[Tuple[str, float], ...], seed: int,
-                duration: float) -> Series:
+                duration: float) -> Union[Series, Failure]:
     """One task: realisation ``seed`` of ``variant`` with the parameter ``overrides`` for ``duration``
-    hours (:meth:`Scene.run_realisation`). A failure names the sweep point and the seed."""
+    hours (:meth:`Scene.run_realisation`): its time series, or the :class:`Failure` the library reported
+    (naming the sweep point and the seed). Other exceptions (out of memory, a lost library) are raised,
+    for Dask to retry."""
     try:
         return scene.run_realisation(variant, seed=seed, duration=duration, overrides=dict(overrides))
     except _lib.Error as e:
-        where = _label(variant.name, overrides)
-        raise _lib.Error(e.status, f"realisation of `{where}` with seed {seed}: {e.message}", e.status_name) from None
+        return Failure(_label(variant.name, overrides), int(seed), e.status, e.status_name, e.message)
 
 
 # -- the interval -----------------------------------------------------------------------------------------------
@@ -147,22 +168,36 @@ class Summary:
 
 class Ensemble:
     """The gathered results: per point (:attr:`points`), per column, an array of realisations x samples
-    (:meth:`series`); realisation ``k`` has seed :attr:`seeds` ``[k]``."""
+    (:meth:`series`); realisation ``k`` has seed :attr:`seeds` ``[k]``. With ``errors="skip"``, the
+    realisations the library refused are listed in :attr:`failures` and left out of their point's
+    series and summary (:meth:`seeds_of` tells which remain)."""
 
     def __init__(self, scene: Scene, points: List[Point], seeds: List[int], duration: float,
-                 series: List[List[Series]]):
+                 results: List[List[Union[Series, Failure]]]):
         self.scene, self.points, self.seeds, self.duration = scene, points, seeds, duration
-        self._raw = series  # [point][realisation] -> column -> (samples,)
+        self._raw = results  # [point][realisation] -> column -> (samples,), or a Failure
+        #: The realisations that failed (``errors="skip"``), in point then seed order.
+        self.failures: List[Failure] = [r for rs in results for r in rs if isinstance(r, Failure)]
 
     def realisation(self, point: int, k: int) -> Series:
         """The time series of realisation ``k`` at point ``point``."""
-        return self._raw[point][k]
+        r = self._raw[point][k]
+        if isinstance(r, Failure):
+            raise r.error()
+        return r
+
+    def seeds_of(self, point: int) -> List[int]:
+        """The seeds of the realisations of ``point`` that ran (all of :attr:`seeds` unless some failed)."""
+        return [s for s, r in zip(self.seeds, self._raw[point]) if not isinstance(r, Failure)]
 
     def series(self, point: int, column: str) -> np.ndarray:
-        """``column`` at ``point``: an array realisations x samples (the shortest realisation's length)."""
+        """``column`` at ``point``: an array realisations x samples (the shortest realisation's length;
+        0 x 0 when every realisation of the point failed)."""
         if column not in COLUMNS:
             raise _lib.invalid(f"Ensemble.series: unknown column `{column}` (known: {', '.join(COLUMNS)})")
-        rs = self._raw[point]
+        rs = [r for r in self._raw[point] if not isinstance(r, Failure)]
+        if not rs:
+            return np.zeros((0, 0), dtype=np.float64)
         rows = min(len(r["t"]) for r in rs)
         return np.stack([r[column][:rows] for r in rs])
 
@@ -171,7 +206,8 @@ class Ensemble:
         out = []
         for i in range(len(self.points)):
             m, lo, hi = mean_ci(self.series(i, column).astype(np.float64))
-            out.append(Summary(self.series(i, "t")[0], m, lo, hi))
+            t = self.series(i, "t")
+            out.append(Summary(t[0] if len(t) else np.zeros(0), m, lo, hi))
         return out
 
     def summary_csv(self) -> str:
@@ -183,6 +219,8 @@ class Ensemble:
         for i, p in enumerate(self.points):
             o = dict(p.overrides)
             cols = [p.variant, *(rust_display(o[k]) if k in o else "" for k in swept)]
+            if not self.seeds_of(i):
+                continue
             t = self.series(i, "t")[0]
             a, al, ah = mean_ci(self.series(i, "mean_abs_G"))
             g, gl, gh = mean_ci(self.series(i, "mean_G"))
@@ -203,8 +241,9 @@ class Ensemble:
         for i, p in enumerate(self.points):
             pd = d / p.label
             pd.mkdir(parents=True, exist_ok=True)
-            for k in range(len(self.seeds)):
-                (pd / f"r{k}.csv").write_text(series_csv(self._raw[i][k]))
+            for k, r in enumerate(self._raw[i]):
+                if not isinstance(r, Failure):
+                    (pd / f"r{k}.csv").write_text(series_csv(r))
         (d / "summary.csv").write_text(self.summary_csv())
         return d
 
@@ -219,6 +258,8 @@ class Ensemble:
         ax_abs, ax_g = fig.subplots(1, 2)
         n = len(self.seeds)
         for p, s_abs, s_g in zip(self.points, self.summary("mean_abs_G"), self.summary("mean_G")):
+            if not len(s_abs.t):
+                continue  # every realisation of this point failed
             # A log axis needs positive values: the flat lattice has |G| = 0; floor at 1e-16 as the program.
             floor = 1e-16
             line, = ax_abs.plot(s_abs.t, np.maximum(s_abs.mean, floor), label=p.label)
@@ -337,6 +378,7 @@ def run(
     workers: Optional[int] = None,
     memory_limit: str = "2GiB",
     task: Task = realisation,
+    errors: str = "raise",
     progress: bool = False,
 ) -> Ensemble:
     """Runs an ensemble: every variant of ``variants`` (default: all of the scene's) at every point of
@@ -353,7 +395,11 @@ def run(
     ``distributed.Client`` is used as it is. ``retries``: how many times a task that raised is re-run
     (a lost worker's tasks are re-run by the scheduler in any case). ``task``: the function run per
     realisation (default :func:`realisation`; it must be a pure function of its arguments, importable
-    or picklable). ``progress``: print a line to stderr as realisations finish.
+    or picklable). ``errors``: what to do with realisations the library refused (a :class:`Failure`,
+    e.g. a numerical blow-up at one sweep point): ``"raise"`` (after all have run) an
+    :class:`epithelium.Error` naming the first and how many failed, or ``"skip"``: list them in
+    :attr:`Ensemble.failures` and summarise the others. ``progress``: print a line to stderr as
+    realisations finish.
 
     Everything is checked before a task starts: variant names, sweep names and values (through the
     library), seeds, duration."""
@@ -365,6 +411,8 @@ def run(
     d = float(d)
     if isinstance(retries, bool) or not isinstance(retries, numbers.Integral) or retries < 0:
         raise _lib.invalid(f"ensemble.run: `retries` = {retries!r} must be an integer >= 0")
+    if errors not in ("raise", "skip"):
+        raise _lib.invalid(f"ensemble.run: `errors` = {errors!r} must be \"raise\" or \"skip\"")
     points = _sweep_points(scene, variants, sweep)
     seed_list = _seeds(scene, realisations, seed, seeds)
     jobs = [(scene, scene.variant(p.variant), p.overrides, s, d) for p in points for s in seed_list]
@@ -379,8 +427,13 @@ def run(
     else:
         results = _run_on_dask(jobs, client, task, int(retries), workers, memory_limit, progress)
     n = len(seed_list)
-    grouped = [results[i * n:(i + 1) * n] for i in range(len(points))]
-    return Ensemble(scene, points, seed_list, d, grouped)
+    grouped = [list(results[i * n:(i + 1) * n]) for i in range(len(points))]
+    e = Ensemble(scene, points, seed_list, d, grouped)
+    if e.failures and errors == "raise":
+        f = e.failures[0]
+        raise _lib.Error(f.status, f"{len(e.failures)} of {len(jobs)} realisations failed (errors=\"skip\" "
+                         f"keeps the others); the first: {f.error().message}", f.status_name)
+    return e
 
 
 def _progress(done: int, total: int) -> None:
@@ -463,6 +516,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--workers", type=int, help="processes of the local cluster (default: one per core)")
     ap.add_argument("--serial", action="store_true", help="run in this process, without Dask")
     ap.add_argument("--no-figure", action="store_true", help="do not draw curvature.png")
+    ap.add_argument("--skip-failed", action="store_true",
+                    help="summarise the realisations that ran when the library refuses some (default: fail)")
     a = ap.parse_args(argv)
     try:
         sweep = dict(_sweep_arg(s) for s in a.sweep)
@@ -471,7 +526,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     start = time.perf_counter()
     try:
         e = run(a.scene, realisations=a.realisations, seed=a.seed, duration=a.duration, variants=a.variant,
-                sweep=sweep or None, client=a.scheduler, serial=a.serial, workers=a.workers, progress=True)
+                sweep=sweep or None, client=a.scheduler, serial=a.serial, workers=a.workers,
+                errors="skip" if a.skip_failed else "raise", progress=True)
     except (_lib.Error, ImportError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 1
@@ -480,15 +536,23 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if not a.no_figure:
         e.figure(out / "curvature.png")
     where = "in this process" if a.serial else (f"on {a.scheduler}" if a.scheduler else "on a local cluster")
-    print(f"ran {len(e.points) * len(e.seeds)} realisations of `{e.scene.name}` {where} in {wall:.1f} s")
-    for p, s in zip(e.points, e.summary("mean_abs_G")):
-        print(f"{p.label}: mean |G| {_e4(s.mean[0])} at t = {rust_display(s.t[0])}, {_e4(s.mean[-1])} at "
+    failed = f" ({len(e.failures)} failed)" if e.failures else ""
+    print(f"ran {len(e.points) * len(e.seeds)} realisations of `{e.scene.name}` {where} in {wall:.1f} s{failed}")
+    for f in e.failures:
+        print(f"failed: {f.error()}", file=sys.stderr)
+    for i, (p, s) in enumerate(zip(e.points, e.summary("mean_abs_G"))):
+        if not len(s.t):
+            print(f"{p.label}: every realisation failed")
+            continue
+        ran = len(e.seeds_of(i))
+        of = f" ({ran} of {len(e.seeds)} realisations)" if ran < len(e.seeds) else ""
+        print(f"{p.label}{of}: mean |G| {_e4(s.mean[0])} at t = {rust_display(s.t[0])}, {_e4(s.mean[-1])} at "
               f"t = {rust_display(s.t[-1])} (95% interval [{_e4(s.lo[-1])}, {_e4(s.hi[-1])}])")
     print(f"wrote {out / 'summary.csv'}" + ("" if a.no_figure else f" and {out / 'curvature.png'}"))
     return 0
 
 
-__all__ = ["Ensemble", "Point", "Summary", "main", "mean_ci", "realisation", "run", "t975"]
+__all__ = ["Ensemble", "Failure", "Point", "Summary", "main", "mean_ci", "realisation", "run", "t975"]
 
 if __name__ == "__main__":
     # Run the package's own module, not this __main__ copy, so that the tasks sent to the workers are

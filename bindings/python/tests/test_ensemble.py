@@ -36,6 +36,7 @@ def assert_same(a, b):
             x, y = a.series(i, col), b.series(i, col)
             assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes(), (a.points[i], col)
     assert a.summary_csv() == b.summary_csv()
+    assert a.failures == b.failures
 
 
 @pytest.fixture(scope="module")
@@ -94,6 +95,7 @@ def test_sweep_points_and_seeds(serial):
         (dict(retries=-1), "`retries` = -1"),
         (dict(client="tcp://127.0.0.1:1", serial=True), "give no `client`"),
         (dict(client=42), "`client` = 42 must be None"),
+        (dict(errors="ignore"), "`errors` = 'ignore' must be"),
     ],
 )
 def test_bad_input_is_refused_before_anything_runs(kwargs, message):
@@ -141,6 +143,32 @@ def test_sweep_on_two_workers_equals_serial(client, serial):
     # twelve tasks, and both worker processes took part
     assert len({t["key"] for t in ran}) == 12
     assert len({t["worker"] for t in ran}) == 2
+
+
+def test_refused_realisations_are_reported_not_retried(client):
+    """alpha = 3 blows up (EPI_ERR_NUMERICAL) for seeds 5 and 7 of the small scene, not for 6: a failure
+    is a result of the inputs, returned by the task (Dask's retries would only repeat it)."""
+    sweep = {"alpha": [1.01, 3.0]}
+    skipped = ensemble.run(small(), sweep=sweep, serial=True, errors="skip")
+    assert [(f.point, f.seed, f.status_name) for f in skipped.failures] == [
+        ("deformable[alpha=3]", 5, "EPI_ERR_NUMERICAL"), ("deformable[alpha=3]", 7, "EPI_ERR_NUMERICAL")]
+    assert skipped.seeds_of(3) == [6] and skipped.seeds_of(2) == [5, 6, 7]
+    s = skipped.summary("mean_abs_G")[3]
+    assert np.array_equal(s.mean, s.lo) and np.array_equal(s.mean, s.hi)  # one realisation: a point
+    assert np.array_equal(s.mean, skipped.realisation(3, 1)["mean_abs_G"])
+    with pytest.raises(epi.Error, match="with seed 5: epi_tissue_step: numerical failure"):
+        skipped.realisation(3, 0)
+    with distributed.get_task_stream(client) as ts:
+        with pytest.raises(epi.Error) as e:
+            ensemble.run(small(), sweep=sweep, client=client, retries=3)
+    assert e.value.status_name == "EPI_ERR_NUMERICAL"
+    assert "2 of 12 realisations failed" in e.value.message
+    assert "the first: realisation of `deformable[alpha=3]` with seed 5: epi_tissue_step" in e.value.message
+    keys = [t["key"] for t in ts.data if t["key"].startswith("realisation-")]
+    # Each task ran once: nothing was retried. (At least the 6 tasks of alpha = 3 ran; the scheduler may
+    # still hold the results of alpha = 1.01 from the previous test, same inputs, same keys.)
+    assert len(set(keys)) >= 6 and len(keys) == len(set(keys)), keys
+    assert_same(ensemble.run(small(), sweep=sweep, client=client, errors="skip"), skipped)
 
 
 def test_command_on_a_scheduler_address(client, serial, tmp_path):
