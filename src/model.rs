@@ -231,6 +231,8 @@ impl Model {
                 e.repairs,
             ],
             lz: self.conn.triangulation().lz(),
+            method: self.method,
+            max_displacement: self.max_displacement,
             user,
         };
         crate::io::checkpoint::encode(&self.tissue.to_state(), &extra)
@@ -275,6 +277,8 @@ impl Model {
             rebuilds: v[4],
             repairs: v[5],
         };
+        m.set_method(x.method)?;
+        m.set_max_displacement(x.max_displacement)?;
         Ok((m, x.user))
     }
 

@@ -526,15 +526,16 @@ fn checkpoints_resume_every_method_bit_for_bit() {
         let make = || {
             let mut m = lattice([8, 10, 2, 1], [0.25; 3], with_dt(0.002), 6);
             m.set_method(method).unwrap();
+            m.set_max_displacement(Some(0.75)).unwrap();
             m.step(10).unwrap();
             m
         };
         let mut whole = make();
         whole.step(10).unwrap();
+        // The checkpoint (format version 2) stores the method and the displacement bound.
         let (mut resumed, _) = Model::restore(&make().checkpoint(Vec::new())).unwrap();
-        // The method is not in the checkpoint: the caller (the scene runner) sets it again.
-        assert_eq!(resumed.method(), Method::Euler);
-        resumed.set_method(method).unwrap();
+        assert_eq!(resumed.method(), method);
+        assert_eq!(resumed.max_displacement(), 0.75);
         resumed.step(10).unwrap();
         assert_eq!(
             resumed.tissue().positions(),

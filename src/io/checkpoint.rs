@@ -4,7 +4,9 @@
 //! them after loading.
 //!
 //! Format (little-endian): the magic `EPICKPT1`, a format version (u32), the payload, and an FNV-1a 64-bit
-//! checksum of everything before it. A file that is truncated, corrupted or of another version is refused
+//! checksum of everything before it. Version 2 adds the time-stepping method (name and tolerance) and the
+//! displacement bound `max_displacement`; version 1 files still load, with forward Euler and the default
+//! bound (what they were written without). A file that is truncated, corrupted or of another version is refused
 //! with a message saying which. Files are written atomically (temporary sibling, fsync, rename): a crash
 //! during a write leaves the previous checkpoint intact.
 
@@ -17,7 +19,7 @@ use crate::params::Params;
 use crate::tissue::{CellState, Kind, TissueState};
 
 const MAGIC: &[u8; 8] = b"EPICKPT1";
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
 
 /// What a checkpoint holds besides the tissue.
 #[derive(Clone, Debug, PartialEq)]
@@ -32,6 +34,10 @@ pub struct Extra {
     pub events: [u64; 6],
     /// The z period of the triangulation's 3-torus.
     pub lz: f64,
+    /// The time-stepping method (version 2; forward Euler in version 1 files).
+    pub method: crate::integrate::Method,
+    /// The displacement bound, when set (version 2; the default in version 1 files).
+    pub max_displacement: Option<f64>,
     /// Opaque bytes of the caller (the scene runner stores its samples so far).
     pub user: Vec<u8>,
 }
@@ -150,6 +156,12 @@ pub fn encode(t: &TissueState, x: &Extra) -> Vec<u8> {
     w.f64(x.pin_height.unwrap_or(0.0));
     x.events.iter().for_each(|v| w.u64(*v));
     w.f64(x.lz);
+    let name = x.method.name().as_bytes();
+    w.u64(name.len() as u64);
+    w.0.extend_from_slice(name);
+    w.f64(x.method.tolerance());
+    w.u8(x.max_displacement.is_some() as u8);
+    w.f64(x.max_displacement.unwrap_or(0.0));
     w.u64(x.user.len() as u64);
     w.0.extend_from_slice(&x.user);
     let sum = fnv1a(&w.0);
@@ -170,9 +182,9 @@ pub fn decode(b: &[u8]) -> Result<(TissueState, Extra)> {
         ));
     }
     let version = u32::from_le_bytes(body[8..12].try_into().unwrap_or([0; 4]));
-    if version != VERSION {
+    if version != VERSION && version != 1 {
         return Err(Error::Io(format!(
-            "checkpoint format version {version}, this library reads {VERSION}"
+            "checkpoint format version {version}, this library reads 1 and {VERSION}"
         )));
     }
     let mut r = R { b: body, at: 12 };
@@ -223,6 +235,28 @@ pub fn decode(b: &[u8]) -> Result<(TissueState, Extra)> {
         *e = r.u64()?;
     }
     let lz = r.f64()?;
+    let (method, max_displacement) = if version >= 2 {
+        let nlen = r.len()?;
+        let name = String::from_utf8(r.take(nlen)?.to_vec())
+            .map_err(|_| Error::Io("checkpoint corrupt: method name is not text".into()))?;
+        let tol = r.f64()?;
+        let method = crate::integrate::Method::parse(&name, tol)
+            .map_err(|e| Error::Io(format!("checkpoint method: {e}")))?;
+        let has = r.u8()?;
+        let bound = r.f64()?;
+        let md = match has {
+            0 => None,
+            1 if bound.is_finite() && bound > 0.0 => Some(bound),
+            _ => {
+                return Err(Error::Io(format!(
+                    "checkpoint corrupt: max_displacement {bound}"
+                )))
+            }
+        };
+        (method, md)
+    } else {
+        (crate::integrate::Method::Euler, None)
+    };
     let ulen = r.len()?;
     let user = r.take(ulen)?.to_vec();
     let t = TissueState {
@@ -253,6 +287,8 @@ pub fn decode(b: &[u8]) -> Result<(TissueState, Extra)> {
         pin_height: (flags[4] == 1).then_some(pin),
         events,
         lz,
+        method,
+        max_displacement,
         user,
     };
     Ok((t, x))
@@ -262,4 +298,60 @@ pub fn decode(b: &[u8]) -> Result<(TissueState, Extra)> {
 pub fn read(path: &Path) -> Result<(TissueState, Extra)> {
     let b = std::fs::read(path).map_err(|e| Error::Io(format!("{}: {e}", path.display())))?;
     decode(&b).map_err(|e| Error::Io(format!("{}: {e}", path.display())))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::integrate::Method;
+
+    fn model() -> crate::model::Model {
+        let t = crate::scene::lattice::new_lattice(
+            crate::scene::lattice::LatticeSize {
+                nx: 4,
+                ny: 4,
+                nz: 2,
+                ng: 1,
+            },
+            [0.1; 3],
+            Params::default(),
+            3,
+        )
+        .unwrap();
+        crate::model::Model::new(t).unwrap()
+    }
+
+    #[test]
+    fn version_2_stores_the_method_and_version_1_still_loads() {
+        let mut m = model();
+        m.set_method(Method::Bs32 { tolerance: 1e-4 }).unwrap();
+        m.set_max_displacement(Some(0.5)).unwrap();
+        let v2 = m.checkpoint(b"user".to_vec());
+        let (_, x) = decode(&v2).unwrap();
+        assert_eq!(x.method, Method::Bs32 { tolerance: 1e-4 });
+        assert_eq!(x.max_displacement, Some(0.5));
+        assert_eq!(x.user, b"user");
+        // The same file as version 1 wrote it: no method block (name length, name, tolerance, flag,
+        // bound), version 1, checksum recomputed.
+        let block = 8 + "bs32".len() + 8 + 1 + 8;
+        let user_at = v2.len() - 8 - 4 - 8; // checksum, user bytes, their length
+        let mut v1 = v2[..user_at - block].to_vec();
+        v1.extend_from_slice(&v2[user_at..v2.len() - 8]);
+        v1[8..12].copy_from_slice(&1u32.to_le_bytes());
+        let sum = fnv1a(&v1);
+        v1.extend_from_slice(&sum.to_le_bytes());
+        let (t1, x1) = decode(&v1).unwrap();
+        let (t2, _) = decode(&v2).unwrap();
+        assert_eq!(t1.pos, t2.pos);
+        assert_eq!((x1.method, x1.max_displacement), (Method::Euler, None));
+        assert_eq!(x1.user, b"user");
+        // Another version is refused, naming both.
+        let mut v3 = v2.clone();
+        v3[8..12].copy_from_slice(&3u32.to_le_bytes());
+        let n = v3.len() - 8;
+        let sum = fnv1a(&v3[..n]);
+        v3[n..].copy_from_slice(&sum.to_le_bytes());
+        let e = decode(&v3).unwrap_err().to_string();
+        assert!(e.contains("version 3") && e.contains("reads 1 and 2"), "{e}");
+    }
 }

@@ -254,7 +254,7 @@ pub fn run_realisation(
                 std::fs::read(path).map_err(|e| Error::Io(format!("{}: {e}", path.display())))?;
             let (mut m, user) = Model::restore(&bytes)
                 .map_err(|e| Error::Io(format!("{}: {e}", path.display())))?;
-            // Checkpoints do not store the method: it is the variant's.
+            // The checkpoint restores its method; a scene edited since then runs the variant's.
             m.set_method(v.method)?;
             let text = String::from_utf8(user)
                 .map_err(|_| Error::Io(format!("{}: samples are not text", path.display())))?;

@@ -95,6 +95,10 @@ class Scene:
     frame_every: float = 0.0
     method: str = "euler"
     tolerance: float = 0.0
+    #: ``[measure.migration]`` as ``(from, track_every, speed_bin)``, or None. Checked as the program does;
+    #: the migration measurements themselves are computed by the program (``epithelium run``), not here:
+    #: the time series are the same either way.
+    migration: Optional[Tuple[float, float, float]] = None
     #: Where it was read from (prefixes messages).
     origin: str = field(default="<scene>", compare=False)
 
@@ -448,6 +452,9 @@ def _parse(raw: Any, origin: str) -> Scene:
                          top.table("turnover"))
     constraints = _constraints(dict(z_anchor=False, pin=False), top.table("constraints"))
     raw_variants = top.table("variants")
+    measure = top.table("measure")
+    raw_migration = measure.take("migration")
+    measure.done()
     top.done()
 
     def variant(vname: str, params: Params, tv: Dict[str, Any], cv: Dict[str, bool],
@@ -474,11 +481,34 @@ def _parse(raw: Any, origin: str) -> Scene:
                 f"{origin}: variant `{v.name}`: `dt` = {rust_display(dt)} exceeds `run.sample_every` = "
                 f"{rust_display(sample_every)}"
             )
+    migration = None
+    if raw_migration is not None:
+        mt = _Table(raw_migration, "measure.migration", origin)
+        m_from = mt.number("from", 120.0)
+        m_track = mt.number("track_every", 0.1)
+        m_bin = mt.number("speed_bin", 1.0)
+        mt.done()
+        mctx = f"{origin}: [measure.migration]"
+        for k, v in (("track_every", m_track), ("speed_bin", m_bin)):
+            if not (math.isfinite(v) and v > 0):
+                raise _invalid(f"{mctx}: key `{k}` = {rust_display(v)} must be finite and > 0")
+        if not (math.isfinite(m_from) and m_from >= 0):
+            raise _invalid(f"{mctx}: key `from` = {rust_display(m_from)} must be finite and >= 0")
+        for v in variants:
+            dt = v.params_dict()["dt"]
+            track, samp = round(m_track / dt), round(sample_every / dt)
+            if track < 1 or abs(track * dt - m_track) > 1e-9 * m_track or samp % track != 0:
+                raise _invalid(
+                    f"{mctx}: key `track_every` = {rust_display(m_track)}: must be a multiple of `dt` = "
+                    f"{rust_display(dt)} (variant `{v.name}`) that divides `run.sample_every` = "
+                    f"{rust_display(sample_every)}"
+                )
+        migration = (m_from, m_track, m_bin)
     return Scene(
         name=name, description=description, size=(nx, ny, nz, ng), perturb=tuple(float(a) for a in perturb),
         duration=duration, realisations=realisations, seed=seed, sample_every=sample_every,
         frame_every=frame_every, method=method[0], tolerance=method[1], variants=tuple(variants),
-        origin=origin,
+        migration=migration, origin=origin,
     )
 
 
