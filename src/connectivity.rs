@@ -39,7 +39,13 @@ pub struct Connectivity {
     scratch: (Vec<f64>, Vec<f64>, Vec<(u32, u8)>),
     /// Counters of the checks made (diagnostics and benchmarks).
     stats: CheckStats,
+    /// Identifies the current `edges` and `surface`: new (never used before in the process) whenever
+    /// they are recomputed, kept by a clone. Force plans made from them are valid while it is unchanged.
+    generation: u64,
 }
+
+/// The source of [`Connectivity::generation`] values.
+static GENERATIONS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
 
 /// What the Delaunay checks of a connectivity have done since it was built.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -126,6 +132,7 @@ impl Connectivity {
             cert: None,
             scratch: (Vec::new(), Vec::new(), Vec::new()),
             stats: CheckStats::default(),
+            generation: 0,
         };
         c.reframe();
         Ok(c)
@@ -326,6 +333,7 @@ impl Connectivity {
 
     /// Recomputes the stored-frame edges and triangles from the triangulation's and the wrap shifts.
     fn reframe(&mut self) {
+        self.generation = GENERATIONS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let ws = &self.wrap_shift;
         self.edges.clear();
         self.edges.extend(self.tri_edges.iter().map(|e| {
@@ -496,6 +504,12 @@ impl Connectivity {
     /// The triangulation (of the wrapped positions).
     pub fn triangulation(&self) -> &PeriodicDelaunay {
         &self.tri
+    }
+
+    /// Identifies the current [`Connectivity::edges`] and [`Connectivity::surface`]: a value never seen
+    /// before in the process whenever they change (a repair, a rebuild, events, a wrap), kept by a clone.
+    pub fn generation(&self) -> u64 {
+        self.generation
     }
 
     /// Every edge that does not cross the z gap, canonical, in the stored-position frame.

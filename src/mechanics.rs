@@ -11,7 +11,8 @@ use crate::forces::bending::{
     bending_energy, bending_forces, curvature, BendingLaw, BendingParams,
 };
 use crate::forces::rest_length::{rest_length, EndState, RestLengthParams};
-use crate::forces::spring::{spring_energy, spring_forces, SpringParams};
+use crate::forces::spring::{spring_energy, SpringParams};
+use crate::forces::spring_plan::{RestLengths, SpringPlan};
 use crate::forces::{ForceError, KindCode, NodeKind};
 use crate::geometry::{PeriodicBox, Vec3};
 use crate::params::Params;
@@ -40,6 +41,16 @@ pub struct Workspace {
     pub g: Vec<f64>,
     pub area: Vec<f64>,
     pub coef: Vec<[f64; 2]>,
+    /// The springs of the connectivity `generation` with the node kinds `kinds`, once validated and
+    /// sorted (made again when either, or the spring parameters, change).
+    springs: Option<SpringCache>,
+}
+
+#[derive(Clone, Debug)]
+struct SpringCache {
+    generation: u64,
+    kinds: Vec<Kind>,
+    plan: SpringPlan,
 }
 
 impl Workspace {
@@ -51,6 +62,29 @@ impl Workspace {
         self.coef.resize(n, [0.0; 2]);
         fill_rest_lengths(t, conn, &mut self.rest);
     }
+}
+
+/// The spring plan of the tissue's kinds and the connectivity's edges, made again only when they or
+/// the parameters changed.
+fn spring_plan<'a>(
+    cache: &'a mut Option<SpringCache>,
+    t: &Tissue,
+    conn: &Connectivity,
+) -> Result<&'a mut SpringPlan> {
+    let sp = spring_params(t.params());
+    let valid = cache.as_ref().is_some_and(|c| {
+        c.generation == conn.generation() && c.kinds == t.kinds() && *c.plan.params() == sp
+    });
+    if !valid {
+        *cache = None;
+        let plan = SpringPlan::new(t.kinds(), conn.edges(), &sp).map_err(force_error)?;
+        *cache = Some(SpringCache {
+            generation: conn.generation(),
+            kinds: t.kinds().to_vec(),
+            plan,
+        });
+    }
+    Ok(&mut cache.as_mut().expect("made above").plan)
 }
 
 /// Whether the bending term runs: `beta != 0` and a surface to act on (else it costs nothing).
@@ -151,20 +185,26 @@ pub fn model_forces(
             out.len()
         )));
     }
-    ws.prepare(t, conn);
+    ws.g.resize(n, 0.0);
+    ws.area.resize(n, 0.0);
+    ws.coef.resize(n, [0.0; 2]);
     out.iter_mut().for_each(|f| *f = [0.0; 3]);
     let p = t.params();
     let bx: PeriodicBox = t.periodic_box();
-    let spring = spring_forces(
-        t.positions(),
-        &bx,
-        t.kinds(),
-        conn.edges(),
-        &ws.rest,
-        &spring_params(p),
-        out,
-    )
-    .map_err(force_error)?;
+    // Rest lengths per edge only when some differ from `rest_length` (sisters growing, apoptosis).
+    let special = t.has_special_rest_lengths();
+    if special {
+        fill_rest_lengths(t, conn, &mut ws.rest);
+    }
+    let plan = spring_plan(&mut ws.springs, t, conn)?;
+    let rest = if special {
+        RestLengths::PerEdge(&ws.rest)
+    } else {
+        RestLengths::Uniform(p.rest_length)
+    };
+    let spring = plan
+        .forces(t.positions(), &bx, rest, out)
+        .map_err(force_error)?;
     let bending = if bending_on(t, conn) {
         bending_forces(
             t.positions(),

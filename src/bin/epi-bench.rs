@@ -16,6 +16,7 @@ use epithelium::connectivity::Connectivity;
 use epithelium::delaunay::{Options, PeriodicDelaunay, UpdateOutcome};
 use epithelium::forces::bending::bending_forces;
 use epithelium::forces::spring::spring_forces;
+use epithelium::forces::spring_plan::{RestLengths, SpringPlan};
 use epithelium::host::{ForceField, HostNodes};
 use epithelium::mechanics::{bending_params, spring_params};
 use epithelium::scene::file::Scene;
@@ -108,8 +109,9 @@ fn utc_now() -> String {
     )
 }
 
-/// Force evaluation on a perturbed lattice: springs alone, bending alone (the kernels), and both
-/// (`Model::forces`, which also fills rest lengths and checks finiteness).
+/// Force evaluation on a perturbed lattice: springs alone (the kernel `spring_forces`, which validates
+/// and sorts on every call, and the `SpringPlan` that `Model::forces` keeps per connectivity), bending
+/// alone (the kernel), and both (`Model::forces`, which also picks the rest lengths and checks finiteness).
 fn bench_forces(s: LatticeSize, b: &Budget) -> Result<(), String> {
     let t0 = Instant::now();
     let t = new_lattice(s, [0.1; 3], Params::default(), 1).map_err(|e| e.to_string())?;
@@ -130,9 +132,18 @@ fn bench_forces(s: LatticeSize, b: &Budget) -> Result<(), String> {
     let (mut g, mut area, mut coef) = (vec![0.0; n], vec![0.0; n], vec![[0.0; 2]; n]);
     let mut sink = 0.0;
     let mut err = None;
-    let (ts, rs) = median_time(b.target, || {
+    let (tr, rr) = median_time(b.target, || {
         f.iter_mut().for_each(|x| *x = [0.0; 3]);
         match spring_forces(pos, &bx, kinds, &edges, &rest, &sp, &mut f) {
+            Ok(e) => sink += e,
+            Err(e) => err = Some(e.to_string()),
+        }
+    });
+    // What Model::forces runs: the plan of the connectivity, made once.
+    let plan = SpringPlan::new(kinds, &edges, &sp).map_err(|e| e.to_string())?;
+    let (ts, rs) = median_time(b.target, || {
+        f.iter_mut().for_each(|x| *x = [0.0; 3]);
+        match plan.forces(pos, &bx, RestLengths::Uniform(p.rest_length), &mut f) {
             Ok(e) => sink += e,
             Err(e) => err = Some(e.to_string()),
         }
@@ -159,6 +170,7 @@ fn bench_forces(s: LatticeSize, b: &Budget) -> Result<(), String> {
         setup
     );
     for (what, t, r) in [
+        ("springs, unplanned", tr, rr),
         ("springs only", ts, rs),
         ("bending only", tb, rb),
         ("both (Model::forces)", tt, rt),

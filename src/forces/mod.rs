@@ -4,6 +4,8 @@
 //! node kinds, periodic edges and surface triangles, never the triangulation or the cell cycle.
 //!
 //! - [`spring`]: linear springs on cell-cell edges and the passive ghost springs, with the energy `U_s`.
+//! - [`spring_plan`]: the same springs validated and sorted once per connectivity, for the engine's
+//!   repeated evaluations (bitwise the same result).
 //! - [`rest_length`]: the rest length `s` of one edge from the states of its two ends.
 //! - [`bending`]: the discrete Gaussian curvature `G_j` on the epithelial surface, the bending energy
 //!   `U_b = sum_j beta |G_j|^alpha` and its exact gradient.
@@ -25,6 +27,7 @@ pub mod bending;
 pub mod calibration;
 pub mod rest_length;
 pub mod spring;
+pub mod spring_plan;
 
 #[cfg(test)]
 pub(crate) mod test_support;
