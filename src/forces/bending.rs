@@ -31,6 +31,12 @@
 //! `a_j grad phi_j + b_j grad A_j` for the three vertices `j` of each triangle to its three corners.
 //! Orientation of the triangles does not matter (angles and areas are unsigned).
 //!
+//! **Two angles per triangle** are computed with `atan2`, the third as `theta_2 = pi - theta_0 - theta_1`
+//! (the angles of a plane triangle sum to `pi`). Its absolute error is a few `1e-16` (the rounding of `pi`
+//! and of the two angles), the same order as that of an `atan2` of its own, and it enters only the sums
+//! `phi_j`, which carry that absolute error anyway (see the rounding floor below); it saves a third of the
+//! `atan2` calls, the most expensive part of the bending force.
+//!
 //! **Degenerate triangles** (`|u x v| = 0`, or a non-finite corner) have no normal and no angle gradient:
 //! every function here returns [`ForceError::DegenerateTriangle`] for them, found in the first pass before
 //! any force is written. Skipping them would silently change the surface (and `G` of their vertices), so
@@ -211,12 +217,11 @@ pub fn angle_sums_and_areas(
             return Err(ForceError::DegenerateTriangle { triangle: ti });
         }
         let twice_area = c2.sqrt();
-        // theta_k = atan2(|u x v|, u . v) with u, v the two edges leaving corner k.
-        let theta = [
-            twice_area.atan2(-dot(d0, d2)),
-            twice_area.atan2(-dot(d1, d0)),
-            twice_area.atan2(-dot(d2, d1)),
-        ];
+        // theta_k = atan2(|u x v|, u . v) with u, v the two edges leaving corner k; the third angle from
+        // the angle sum pi (see the module doc for its accuracy).
+        let theta0 = twice_area.atan2(-dot(d0, d2));
+        let theta1 = twice_area.atan2(-dot(d1, d0));
+        let theta = [theta0, theta1, PI - theta0 - theta1];
         let third = twice_area / 6.0;
         for (&v, th) in t.v.iter().zip(theta) {
             phi[v as usize] += th;
