@@ -41,6 +41,9 @@ pub struct Connectivity {
     stats: CheckStats,
     /// `S^E` from a triangulation of the cells alone (parameter `surface_from_cells`), when on.
     cells: Option<Box<CellsSurface>>,
+    /// Identifies the current `edges` and `surface`: new (never used before in the process) whenever
+    /// they are recomputed, kept by a clone. Force plans made from them are valid while it is unchanged.
+    generation: u64,
 }
 
 /// The option `surface_from_cells`: a second triangulation, of the cells alone (no ghosts), maintained
@@ -56,6 +59,9 @@ struct CellsSurface {
     pos: Vec<Vec3>,
     kinds: Vec<Kind>,
 }
+
+/// The source of [`Connectivity::generation`] values.
+static GENERATIONS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
 
 /// What the Delaunay checks of a connectivity have done since it was built.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -143,6 +149,7 @@ impl Connectivity {
             scratch: (Vec::new(), Vec::new(), Vec::new()),
             stats: CheckStats::default(),
             cells: None,
+            generation: 0,
         };
         c.reframe();
         Ok(c)
@@ -400,6 +407,7 @@ impl Connectivity {
 
     /// Recomputes the stored-frame edges and triangles from the triangulation's and the wrap shifts.
     fn reframe(&mut self) {
+        self.generation = GENERATIONS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let ws = &self.wrap_shift;
         self.edges.clear();
         self.edges.extend(self.tri_edges.iter().map(|e| {
@@ -583,6 +591,12 @@ impl Connectivity {
     /// The triangulation (of the wrapped positions).
     pub fn triangulation(&self) -> &PeriodicDelaunay {
         &self.tri
+    }
+
+    /// Identifies the current [`Connectivity::edges`] and [`Connectivity::surface`]: a value never seen
+    /// before in the process whenever they change (a repair, a rebuild, events, a wrap), kept by a clone.
+    pub fn generation(&self) -> u64 {
+        self.generation
     }
 
     /// Every edge that does not cross the z gap, canonical, in the stored-position frame.
