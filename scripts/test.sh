@@ -39,6 +39,11 @@ if [ ! -f "$lib" ] || [ ! -x target/release/epithelium ]; then
 fi
 # Always ask cargo: a no-op when the release build is up to date, and never a stale library under test.
 cargo build --release --locked --lib --bin epithelium
+
+# Issue 6's 1000 h hard case in full (10^6 steps; about a minute in the release build): the exact lattice
+# stays flat and at rest within 1e-9 CD. Exits non-zero when a bound is broken.
+echo "scripts/test.sh: the exact lattice at rest for 1000 h (examples/lattice_at_rest, release build)"
+cargo run --release --locked --quiet --example lattice_at_rest
 venv=target/pyenv
 if ! "$venv/bin/python" -c 'import sys' >/dev/null 2>&1; then
   echo "scripts/test.sh: creating a Python virtual environment in $venv (python3 -m venv)"

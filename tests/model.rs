@@ -12,6 +12,26 @@ fn lattice(size: [u32; 4], perturb: f64, seed: u64) -> Model {
     Model::new(new_lattice(s, [perturb; 3], Params::default(), seed).unwrap()).unwrap()
 }
 
+/// Each periodic edge `(a, b, b's shift relative to a)` of the triangles, with how many contain it.
+fn surface_edges(
+    s: &[epithelium::geometry::PeriodicTriangle],
+) -> std::collections::HashMap<(u32, u32, [i32; 2]), i32> {
+    let mut edges = std::collections::HashMap::new();
+    for t in s {
+        for k in 0..3 {
+            let (a, b) = (
+                (t.v[k], t.shift[k]),
+                (t.v[(k + 1) % 3], t.shift[(k + 1) % 3]),
+            );
+            let (a, b) = if a.0 <= b.0 { (a, b) } else { (b, a) };
+            *edges
+                .entry((a.0, b.0, [b.1[0] - a.1[0], b.1[1] - a.1[1]]))
+                .or_insert(0) += 1;
+        }
+    }
+    edges
+}
+
 #[test]
 fn flat_lattice_surface_is_closed_with_2_nx_ny_triangles() {
     for size in [[8, 10, 2, 1], [12, 14, 3, 1], [6, 4, 2, 2]] {
@@ -24,18 +44,7 @@ fn flat_lattice_surface_is_closed_with_2_nx_ny_triangles() {
             .iter()
             .all(|t| t.v.iter().all(|&v| kinds[v as usize] == Kind::Epithelial)));
         // Each edge of S^E in exactly two triangles; V - E + F = 0 (a torus).
-        let mut edges = std::collections::HashMap::new();
-        for t in s {
-            for k in 0..3 {
-                let (a, b) = (
-                    (t.v[k], t.shift[k]),
-                    (t.v[(k + 1) % 3], t.shift[(k + 1) % 3]),
-                );
-                let (a, b) = if a.0 <= b.0 { (a, b) } else { (b, a) };
-                let rel = [b.1[0] - a.1[0], b.1[1] - a.1[1]];
-                *edges.entry((a.0, b.0, rel)).or_insert(0) += 1;
-            }
-        }
+        let edges = surface_edges(s);
         assert!(edges.values().all(|&c| c == 2), "size {size:?}");
         let v = kinds.iter().filter(|&&k| k == Kind::Epithelial).count();
         assert_eq!(
@@ -203,8 +212,16 @@ fn connectivity_after_divisions_and_deaths_equals_a_fresh_build() {
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/renewing.toml"))
             .unwrap();
     let scene = Scene::parse(&text, "scenes/renewing.toml").unwrap();
-    let v = scene.variants.iter().find(|v| v.name == "base").unwrap();
-    let mut m = build_model(&scene, v, 7).unwrap();
+    let mut v = scene
+        .variants
+        .iter()
+        .find(|v| v.name == "base")
+        .unwrap()
+        .clone();
+    // The all-node triangulation's S^E (MODEL.md's) is compared here; the scene's option
+    // `surface_from_cells` has its own test (`maintained_cells_only_surface_equals_a_fresh_build`).
+    v.params.set("surface_from_cells", 0.0).unwrap();
+    let mut m = build_model(&scene, &v, 7).unwrap();
     let (mut event_steps, mut steps) = (0, 0);
     let done = |m: &epithelium::Model| {
         let e = m.events();
@@ -269,20 +286,7 @@ fn connectivity_after_divisions_and_deaths_equals_a_fresh_build() {
 
 /// Edges of `S^E` that are not in exactly two of its triangles (0 for a closed surface).
 fn open_edges(s: &[epithelium::geometry::PeriodicTriangle]) -> usize {
-    let mut edges = std::collections::HashMap::new();
-    for t in s {
-        for k in 0..3 {
-            let (a, b) = (
-                (t.v[k], t.shift[k]),
-                (t.v[(k + 1) % 3], t.shift[(k + 1) % 3]),
-            );
-            let (a, b) = if a.0 <= b.0 { (a, b) } else { (b, a) };
-            *edges
-                .entry((a.0, b.0, [b.1[0] - a.1[0], b.1[1] - a.1[1]]))
-                .or_insert(0) += 1;
-        }
-    }
-    edges.values().filter(|&&c| c != 2).count()
+    surface_edges(s).values().filter(|&&c| c != 2).count()
 }
 
 /// The option `surface_from_cells`: on the paper's perturbed relaxation lattices, where a ghost that slips

@@ -112,7 +112,10 @@ fn same_seed_same_csv_bit_for_bit() {
 fn renewing_deformable_stays_flatter_than_base_and_keeps_its_count() {
     let out = scratch("renewing");
     let s = scene("renewing");
-    assert!(s.variants.iter().all(|v| v.params.surface_from_cells == 1.0));
+    assert!(s
+        .variants
+        .iter()
+        .all(|v| v.params.surface_from_cells == 1.0));
     let res = run(&s, &out, 1, 14.0);
     let mean = |v: &str| {
         let r = &res.of(v)[0];

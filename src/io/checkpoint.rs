@@ -352,6 +352,9 @@ mod tests {
         let sum = fnv1a(&v3[..n]);
         v3[n..].copy_from_slice(&sum.to_le_bytes());
         let e = decode(&v3).unwrap_err().to_string();
-        assert!(e.contains("version 3") && e.contains("reads 1 and 2"), "{e}");
+        assert!(
+            e.contains("version 3") && e.contains("reads 1 and 2"),
+            "{e}"
+        );
     }
 }

@@ -540,8 +540,24 @@ pub fn run_scene(scene: &Scene, cfg: &RunConfig) -> Result<SceneResult> {
         .into_inner()
         .map_err(|_| Error::invalid("a realisation thread panicked"))?;
     let mut out = Vec::with_capacity(total);
+    let mut failed: Vec<Error> = Vec::new();
     for r in results {
-        out.push(r.ok_or_else(|| Error::invalid("a realisation did not run"))??);
+        match r.ok_or_else(|| Error::invalid("a realisation did not run"))? {
+            Ok(r) => out.push(r),
+            Err(e) => failed.push(e),
+        }
+    }
+    // Every failure is named (the realisations that ran have written their CSV); the first keeps its kind.
+    if let Some(first) = failed.first().cloned() {
+        if failed.len() == 1 {
+            return Err(first);
+        }
+        let rest: Vec<String> = failed[1..].iter().map(|e| e.to_string()).collect();
+        return Err(first.context(&format!(
+            "{} of {total} realisations failed (the others wrote their CSV); the others: [{}]; the first",
+            failed.len(),
+            rest.join("; ")
+        )));
     }
     let res = SceneResult {
         scene: scene.clone(),
