@@ -47,8 +47,9 @@ pub struct Connectivity {
 }
 
 /// The option `surface_from_cells`: a second triangulation, of the cells alone (no ghosts), maintained
-/// beside the main one; `S^E` is taken from it (as the published code did), so that a ghost slipping
-/// between epithelial cells cannot open a hole in the surface. Springs keep the main triangulation.
+/// beside the main one (refreshed with it, following its divisions and deaths); `S^E` is taken from it
+/// (as the published code did), so that a ghost slipping between epithelial cells cannot open a hole in
+/// the surface. Springs keep the main triangulation.
 #[derive(Clone, Debug)]
 struct CellsSurface {
     conn: Connectivity,
@@ -58,6 +59,8 @@ struct CellsSurface {
     /// Scratch: the cells' positions and kinds.
     pos: Vec<Vec3>,
     kinds: Vec<Kind>,
+    /// Times it was rebuilt after it was first built (node-set changes not followed incrementally).
+    rebuilds: u64,
 }
 
 /// The source of [`Connectivity::generation`] values.
@@ -181,8 +184,16 @@ impl Connectivity {
         self.cells.is_some()
     }
 
+    /// With `surface_from_cells`, how often its cells-only triangulation was rebuilt from scratch
+    /// (divisions and deaths are followed without one; a refused change or a host's node-set change
+    /// rebuilds it).
+    pub fn cells_surface_rebuilds(&self) -> Option<u64> {
+        self.cells.as_ref().map(|c| c.rebuilds)
+    }
+
     /// Brings the cells-only triangulation (when on) to `pos`: refreshed when the node set is the one it
-    /// was built for (`same_nodes`), else rebuilt.
+    /// was built for (`same_nodes`), else rebuilt (divisions and deaths are followed incrementally by
+    /// [`Connectivity::follow_events`]; a host's node-set change rebuilds it).
     fn sync_cells(&mut self, pos: &[Vec3], kinds: &[Kind], same_nodes: bool) -> Result<()> {
         let Some(c) = self.cells.as_mut() else {
             return Ok(());
@@ -193,7 +204,9 @@ impl Connectivity {
             c.pos.extend(c.index.iter().map(|&i| pos[i as usize]));
             c.conn.refresh(&c.pos, &c.kinds)?;
         } else {
+            let rebuilds = c.rebuilds + 1;
             **c = CellsSurface::build(pos, kinds, bbox, c.z_gap)?;
+            c.rebuilds = rebuilds;
         }
         self.reframe();
         Ok(())
@@ -270,10 +283,65 @@ impl Connectivity {
         kinds: &[Kind],
     ) -> std::result::Result<(), crate::delaunay::Refused> {
         let sources: Vec<Option<usize>> = parents.iter().map(|&p| Some(p)).collect();
+        let n_old = self.wrap_shift.len();
         self.follow(parents, &sources, removed, pos, kinds)?;
+        // The cells-only triangulation follows the same events (its nodes are the non-ghost ones in
+        // order, the daughters are cells); rebuilt only if that is refused.
+        if self
+            .follow_cells(parents, removed, n_old, pos, kinds)
+            .is_ok()
+        {
+            self.reframe();
+            return Ok(());
+        }
         self.sync_cells(pos, kinds, false).map_err(|_| {
             crate::delaunay::Refused("the cells-only triangulation could not be rebuilt")
         })
+    }
+
+    /// [`Connectivity::follow_events`] on the cells-only triangulation, when there is one: the events
+    /// mapped to its node indices (`n_old`: the tissue's node count before them).
+    fn follow_cells(
+        &mut self,
+        parents: &[usize],
+        removed: &[bool],
+        n_old: usize,
+        pos: &[Vec3],
+        kinds: &[Kind],
+    ) -> std::result::Result<(), crate::delaunay::Refused> {
+        use crate::delaunay::Refused;
+        let Some(c) = self.cells.as_mut() else {
+            return Ok(());
+        };
+        let mut sub_of = vec![u32::MAX; n_old];
+        for (k, &i) in c.index.iter().enumerate() {
+            if let Some(s) = sub_of.get_mut(i as usize) {
+                *s = k as u32;
+            }
+        }
+        let sub_parents = parents
+            .iter()
+            .map(|&p| match sub_of.get(p) {
+                Some(&k) if k != u32::MAX => Ok(k as usize),
+                _ => Err(Refused("a parent that is not a cell")),
+            })
+            .collect::<std::result::Result<Vec<usize>, Refused>>()?;
+        if removed.len() != n_old + parents.len() || c.index.iter().any(|&i| i as usize >= n_old) {
+            return Err(Refused("event arrays of the wrong length"));
+        }
+        let mut sub_removed: Vec<bool> = c.index.iter().map(|&i| removed[i as usize]).collect();
+        sub_removed.extend_from_slice(&removed[n_old..]);
+        let index: Vec<u32> = (0..kinds.len() as u32)
+            .filter(|&i| kinds[i as usize] != Kind::Ghost)
+            .collect();
+        let cpos: Vec<Vec3> = index.iter().map(|&i| pos[i as usize]).collect();
+        let ckinds: Vec<Kind> = index.iter().map(|&i| kinds[i as usize]).collect();
+        c.conn
+            .follow_events(&sub_parents, &sub_removed, &cpos, &ckinds)?;
+        c.index = index;
+        c.pos = cpos;
+        c.kinds = ckinds;
+        Ok(())
     }
 
     /// As [`Connectivity::follow_events`] for a node set changed by a host: the old nodes with
@@ -630,6 +698,7 @@ impl CellsSurface {
             kinds: ckinds,
             index,
             z_gap,
+            rebuilds: 0,
         })
     }
 }

@@ -334,9 +334,9 @@ fn surface_from_cells_closes_the_holes_of_the_all_node_surface() {
     assert_eq!(a.surface(), b.surface());
 }
 
-/// With `surface_from_cells` on, the maintained cells-only S^E (refreshed every step, rebuilt when the
-/// node set changes) is the S^E of a fresh build, at every step of a renewing deformable tissue with
-/// divisions and deaths.
+/// With `surface_from_cells` on, the maintained cells-only S^E (refreshed every step, following the
+/// divisions and deaths incrementally) is the S^E of a fresh build, at every 10th step of a renewing
+/// deformable tissue with divisions and deaths, and was never rebuilt.
 #[test]
 fn maintained_cells_only_surface_equals_a_fresh_build() {
     use epithelium::scene::file::Scene;
@@ -376,4 +376,9 @@ fn maintained_cells_only_surface_equals_a_fresh_build() {
         assert_eq!(open_edges(c.surface()), 0, "step {step}: S^E has holes");
     }
     assert!(event_steps >= 3, "only {event_steps} event steps");
+    assert_eq!(
+        m.connectivity().cells_surface_rebuilds(),
+        Some(0),
+        "the cells-only triangulation was rebuilt instead of following the events"
+    );
 }
