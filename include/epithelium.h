@@ -214,14 +214,16 @@ typedef struct {
    */
   double bending_delta;
   /**
-   * `S^E` from a triangulation of the cells alone: 0, the default, takes `S^E` from the one
-   * triangulation of all nodes, ghosts included (MODEL.md); 1 takes it from a second triangulation of
-   * the epithelial and stromal cells only, as the published code did, so that a ghost that slips
-   * between epithelial cells cannot open a hole in the surface (see the README: holes make `|G_j|`
-   * large and tear the deformable sheet). Springs always use the triangulation of all nodes. Not
-   * MODEL.md's definition: an option that must be named. (Added in the second reserved slot.)
+   * The cells' relations from a triangulation of the cells alone, as the published code: 0, the
+   * default, takes every neighbour relation from the one triangulation of all nodes, ghosts included
+   * (MODEL.md); 1 takes the cell-cell edges (springs between cells, anoikis, the division plane, the
+   * apoptotic-neighbour rule of density death) and `S^E` from a second triangulation of the epithelial
+   * and stromal cells only, and keeps the one triangulation of all nodes for the edges with a ghost
+   * end (ghost springs). With ghosts in the triangulation, a ghost that slips between cells removes
+   * their edge and opens holes in `S^E` (README, "Known problems"). Not MODEL.md's connectivity: an
+   * option that must be named. (Added in the second reserved slot.)
    */
-  double surface_from_cells;
+  double cell_triangulation;
   /**
    * Reserved for parameters of later ABI-compatible versions; must be zero.
    */

@@ -39,17 +39,17 @@ pub struct Connectivity {
     scratch: (Vec<f64>, Vec<f64>, Vec<(u32, u8)>),
     /// Counters of the checks made (diagnostics and benchmarks).
     stats: CheckStats,
-    /// `S^E` from a triangulation of the cells alone (parameter `surface_from_cells`), when on.
+    /// The triangulation of the cells alone (parameter `cell_triangulation`), when on.
     cells: Option<Box<CellsSurface>>,
     /// Identifies the current `edges` and `surface`: new (never used before in the process) whenever
     /// they are recomputed, kept by a clone. Force plans made from them are valid while it is unchanged.
     generation: u64,
 }
 
-/// The option `surface_from_cells`: a second triangulation, of the cells alone (no ghosts), maintained
-/// beside the main one (refreshed with it, following its divisions and deaths); `S^E` is taken from it
-/// (as the published code did), so that a ghost slipping between epithelial cells cannot open a hole in
-/// the surface. Springs keep the main triangulation.
+/// The option `cell_triangulation`: a second triangulation, of the cells alone (no ghosts), maintained
+/// beside the main one (refreshed with it, following its divisions and deaths). The cell-cell edges and
+/// `S^E` are taken from it (as the published code did), so that a ghost slipping between cells neither
+/// removes their edge nor opens a hole in the surface; edges with a ghost end come from the main one.
 #[derive(Clone, Debug)]
 struct CellsSurface {
     conn: Connectivity,
@@ -158,10 +158,11 @@ impl Connectivity {
         Ok(c)
     }
 
-    /// Switches the option `surface_from_cells` on or off for the tissue at `pos`, `kinds`: on, `S^E` is
-    /// taken from a triangulation of the cells alone (built here and maintained with this one); off, from
-    /// this triangulation of all nodes (MODEL.md). On error nothing changes.
-    pub fn set_surface_from_cells(
+    /// Switches the option `cell_triangulation` on or off for the tissue at `pos`, `kinds`: on, the
+    /// cell-cell edges and `S^E` are taken from a triangulation of the cells alone (built here and
+    /// maintained with this one); off, from this triangulation of all nodes (MODEL.md). On error nothing
+    /// changes.
+    pub fn set_cell_triangulation(
         &mut self,
         on: bool,
         pos: &[Vec3],
@@ -179,15 +180,16 @@ impl Connectivity {
         Ok(())
     }
 
-    /// Whether `S^E` comes from the triangulation of the cells alone (option `surface_from_cells`).
-    pub fn surface_from_cells(&self) -> bool {
+    /// Whether the cell-cell edges and `S^E` come from the triangulation of the cells alone (option
+    /// `cell_triangulation`).
+    pub fn cell_triangulation(&self) -> bool {
         self.cells.is_some()
     }
 
-    /// With `surface_from_cells`, how often its cells-only triangulation was rebuilt from scratch
+    /// With `cell_triangulation`, how often its cells-only triangulation was rebuilt from scratch
     /// (divisions and deaths are followed without one; a refused change or a host's node-set change
     /// rebuilds it).
-    pub fn cells_surface_rebuilds(&self) -> Option<u64> {
+    pub fn cell_triangulation_rebuilds(&self) -> Option<u64> {
         self.cells.as_ref().map(|c| c.rebuilds)
     }
 
@@ -284,7 +286,12 @@ impl Connectivity {
     ) -> std::result::Result<(), crate::delaunay::Refused> {
         let sources: Vec<Option<usize>> = parents.iter().map(|&p| Some(p)).collect();
         let n_old = self.wrap_shift.len();
-        self.follow(parents, &sources, removed, pos, kinds)?;
+        // The cells-only triangulation is out of step until it has followed too: keep it out of the
+        // main one's reframing meanwhile.
+        let cells = self.cells.take();
+        let r = self.follow(parents, &sources, removed, pos, kinds);
+        self.cells = cells;
+        r?;
         // The cells-only triangulation follows the same events (its nodes are the non-ghost ones in
         // order, the daughters are cells); rebuilt only if that is refused.
         if self
@@ -354,7 +361,10 @@ impl Connectivity {
         pos: &[Vec3],
         kinds: &[Kind],
     ) -> std::result::Result<(), crate::delaunay::Refused> {
-        self.follow(&[], &vec![None; appended], removed, pos, kinds)?;
+        let cells = self.cells.take();
+        let r = self.follow(&[], &vec![None; appended], removed, pos, kinds);
+        self.cells = cells;
+        r?;
         self.sync_cells(pos, kinds, false).map_err(|_| {
             crate::delaunay::Refused("the cells-only triangulation could not be rebuilt")
         })
@@ -486,6 +496,24 @@ impl Connectivity {
                 shift: [e.shift[0] - sj[0] + si[0], e.shift[1] - sj[1] + si[1]],
             }
         }));
+        if let Some(c) = &self.cells {
+            // Cell-cell edges from the cells-only triangulation (its nodes mapped, in the same stored
+            // frame), edges with a ghost end from this one; canonical order.
+            let mut is_cell = vec![false; ws.len()];
+            for &i in &c.index {
+                if let Some(b) = is_cell.get_mut(i as usize) {
+                    *b = true;
+                }
+            }
+            self.edges
+                .retain(|e| !(is_cell[e.i as usize] && is_cell[e.j as usize]));
+            self.edges.extend(c.conn.edges.iter().map(|e| PeriodicEdge {
+                i: c.index[e.i as usize],
+                j: c.index[e.j as usize],
+                shift: e.shift,
+            }));
+            self.edges.sort_unstable();
+        }
         self.surface.clear();
         if let Some(c) = &self.cells {
             // The cells-only triangulation's S^E is already in the stored frame: map its nodes.

@@ -113,8 +113,8 @@ fn connect_node_set(
         }
     }
     let mut c = Connectivity::build(pos, kinds, bbox, params.z_gap)?;
-    if params.surface_from_cells != 0.0 {
-        c.set_surface_from_cells(true, pos, kinds, params.z_gap)?;
+    if params.cell_triangulation != 0.0 {
+        c.set_cell_triangulation(true, pos, kinds, params.z_gap)?;
     }
     Ok((c, true))
 }

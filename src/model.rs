@@ -103,10 +103,10 @@ impl Model {
         Ok(c)
     }
 
-    /// Switches the connectivity to the option `surface_from_cells` when the tissue's parameters ask.
+    /// Switches the connectivity to the option `cell_triangulation` when the tissue's parameters ask.
     fn surface_option(c: &mut Connectivity, t: &Tissue) -> Result<()> {
-        if t.params().surface_from_cells != 0.0 {
-            c.set_surface_from_cells(true, t.positions(), t.kinds(), t.params().z_gap)?;
+        if t.params().cell_triangulation != 0.0 {
+            c.set_cell_triangulation(true, t.positions(), t.kinds(), t.params().z_gap)?;
         }
         Ok(())
     }

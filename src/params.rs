@@ -58,13 +58,15 @@ pub struct Params {
     /// `G_j = 0` (a flat vertex then holds the energy `beta delta^alpha`). Not the paper's model: an option
     /// that must be named. (Added in the first reserved slot: the layout of ABI version 1 is unchanged.)
     pub bending_delta: f64,
-    /// `S^E` from a triangulation of the cells alone: 0, the default, takes `S^E` from the one
-    /// triangulation of all nodes, ghosts included (MODEL.md); 1 takes it from a second triangulation of
-    /// the epithelial and stromal cells only, as the published code did, so that a ghost that slips
-    /// between epithelial cells cannot open a hole in the surface (see the README: holes make `|G_j|`
-    /// large and tear the deformable sheet). Springs always use the triangulation of all nodes. Not
-    /// MODEL.md's definition: an option that must be named. (Added in the second reserved slot.)
-    pub surface_from_cells: f64,
+    /// The cells' relations from a triangulation of the cells alone, as the published code: 0, the
+    /// default, takes every neighbour relation from the one triangulation of all nodes, ghosts included
+    /// (MODEL.md); 1 takes the cell-cell edges (springs between cells, anoikis, the division plane, the
+    /// apoptotic-neighbour rule of density death) and `S^E` from a second triangulation of the epithelial
+    /// and stromal cells only, and keeps the one triangulation of all nodes for the edges with a ghost
+    /// end (ghost springs). With ghosts in the triangulation, a ghost that slips between cells removes
+    /// their edge and opens holes in `S^E` (README, "Known problems"). Not MODEL.md's connectivity: an
+    /// option that must be named. (Added in the second reserved slot.)
+    pub cell_triangulation: f64,
     /// Reserved for parameters of later ABI-compatible versions; must be zero.
     pub reserved: [f64; 22],
 }
@@ -93,7 +95,7 @@ pub const DEFAULT_PARAMS: Params = Params {
     migratory_half_width: 5.5,
     z_gap: 3.0,
     bending_delta: 0.0,
-    surface_from_cells: 0.0,
+    cell_triangulation: 0.0,
     reserved: [0.0; 22],
 };
 
@@ -152,7 +154,7 @@ const FIELDS: &[Field] = fields![
     migratory_half_width: NonNegative,
     z_gap: Positive,
     bending_delta: NonNegative,
-    surface_from_cells: Switch,
+    cell_triangulation: Switch,
 ];
 
 impl Params {

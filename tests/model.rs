@@ -219,8 +219,8 @@ fn connectivity_after_divisions_and_deaths_equals_a_fresh_build() {
         .unwrap()
         .clone();
     // The all-node triangulation's S^E (MODEL.md's) is compared here; the scene's option
-    // `surface_from_cells` has its own test (`maintained_cells_only_surface_equals_a_fresh_build`).
-    v.params.set("surface_from_cells", 0.0).unwrap();
+    // `cell_triangulation` has its own test (`maintained_cells_only_surface_equals_a_fresh_build`).
+    v.params.set("cell_triangulation", 0.0).unwrap();
     let mut m = build_model(&scene, &v, 7).unwrap();
     let (mut event_steps, mut steps) = (0, 0);
     let done = |m: &epithelium::Model| {
@@ -289,12 +289,13 @@ fn open_edges(s: &[epithelium::geometry::PeriodicTriangle]) -> usize {
     surface_edges(s).values().filter(|&&c| c != 2).count()
 }
 
-/// The option `surface_from_cells`: on the paper's perturbed relaxation lattices, where a ghost that slips
+/// The option `cell_triangulation`: on the paper's perturbed relaxation lattices, where a ghost that slips
 /// between epithelial cells opens holes in MODEL.md's S^E (taken from the one triangulation of all nodes),
-/// the S^E of the cells-only triangulation is a closed surface with `2 Nx Ny` triangles; on the flat
-/// lattice both are the same surface; the springs do not change.
+/// the S^E of the cells-only triangulation is a closed surface with `2 Nx Ny` triangles, and the cell-cell
+/// edges are those of the cells-only triangulation (ghosts removed some); on the flat lattice both
+/// options give the same surface and edges.
 #[test]
-fn surface_from_cells_closes_the_holes_of_the_all_node_surface() {
+fn cell_triangulation_closes_the_holes_of_the_all_node_surface() {
     let s = LatticeSize {
         nx: 8,
         ny: 10,
@@ -302,18 +303,43 @@ fn surface_from_cells_closes_the_holes_of_the_all_node_surface() {
         ng: 1,
     };
     let mut on = Params::default();
-    on.set("surface_from_cells", 1.0).unwrap();
-    assert!(on.set("surface_from_cells", 0.5).is_err());
-    let (mut holes_all, mut holes_cells) = (0, 0);
+    on.set("cell_triangulation", 1.0).unwrap();
+    assert!(on.set("cell_triangulation", 0.5).is_err());
+    let (mut holes_all, mut holes_cells, mut lost_edges) = (0, 0, 0);
     for seed in 1..=5 {
         let a = Model::new(new_lattice(s, [0.25; 3], Params::default(), seed).unwrap()).unwrap();
         let b = Model::new(new_lattice(s, [0.25; 3], on, seed).unwrap()).unwrap();
-        assert!(b.connectivity().surface_from_cells() && !a.connectivity().surface_from_cells());
-        assert_eq!(
-            a.edges(),
-            b.edges(),
-            "seed {seed}: springs use the same edges"
+        assert!(b.connectivity().cell_triangulation() && !a.connectivity().cell_triangulation());
+        // b's edges: those with a ghost end from the all-node triangulation, the cell-cell ones from an
+        // independent build of the cells alone.
+        let t = a.tissue();
+        let cells: Vec<usize> = (0..t.len())
+            .filter(|&i| t.kinds()[i] != Kind::Ghost)
+            .collect();
+        let sub = epithelium::connectivity::Connectivity::build(
+            &cells.iter().map(|&i| t.positions()[i]).collect::<Vec<_>>(),
+            &cells.iter().map(|&i| t.kinds()[i]).collect::<Vec<_>>(),
+            t.periodic_box(),
+            t.params().z_gap,
+        )
+        .unwrap();
+        let ghost = |e: &epithelium::geometry::PeriodicEdge| {
+            t.kinds()[e.i as usize] == Kind::Ghost || t.kinds()[e.j as usize] == Kind::Ghost
+        };
+        let mut expected: Vec<_> = a.edges().iter().filter(|e| ghost(e)).copied().collect();
+        expected.extend(
+            sub.edges()
+                .iter()
+                .map(|e| epithelium::geometry::PeriodicEdge {
+                    i: cells[e.i as usize] as u32,
+                    j: cells[e.j as usize] as u32,
+                    shift: e.shift,
+                }),
         );
+        expected.sort();
+        assert_eq!(b.edges(), expected, "seed {seed}: the edges of the option");
+        let cell_cell = |m: &Model| m.edges().iter().filter(|e| !ghost(e)).count();
+        lost_edges += cell_cell(&b).saturating_sub(cell_cell(&a));
         holes_all += (open_edges(a.surface()) > 0) as usize;
         holes_cells += (open_edges(b.surface()) > 0) as usize;
         assert_eq!(b.surface().len(), 2 * 8 * 10, "seed {seed}");
@@ -328,13 +354,18 @@ fn surface_from_cells_closes_the_holes_of_the_all_node_surface() {
         "the all-node S^E had holes in only {holes_all} of 5 tissues"
     );
     assert_eq!(holes_cells, 0, "the cells-only S^E had holes");
-    // The flat lattice: the same triangles either way.
+    assert!(
+        lost_edges > 0,
+        "ghosts never removed a cell-cell edge: the option changes nothing here"
+    );
+    // The flat lattice: the same triangles and edges either way.
     let a = Model::new(new_lattice(s, [0.0; 3], Params::default(), 1).unwrap()).unwrap();
     let b = Model::new(new_lattice(s, [0.0; 3], on, 1).unwrap()).unwrap();
     assert_eq!(a.surface(), b.surface());
+    assert_eq!(a.edges(), b.edges());
 }
 
-/// With `surface_from_cells` on, the maintained cells-only S^E (refreshed every step, following the
+/// With `cell_triangulation` on, the maintained edges and cells-only S^E (refreshed every step, following the
 /// divisions and deaths incrementally) is the S^E of a fresh build, at every 10th step of a renewing
 /// deformable tissue with divisions and deaths, and was never rebuilt.
 #[test]
@@ -351,7 +382,7 @@ fn maintained_cells_only_surface_equals_a_fresh_build() {
         .find(|v| v.name == "deformable")
         .unwrap()
         .clone();
-    v.params.set("surface_from_cells", 1.0).unwrap();
+    v.params.set("cell_triangulation", 1.0).unwrap();
     let mut m = build_model(&scene, &v, 7).unwrap();
     let mut event_steps = 0;
     for step in 0..600 {
@@ -373,11 +404,15 @@ fn maintained_cells_only_surface_equals_a_fresh_build() {
             fresh.surface(),
             "step {step}: the maintained cells-only S^E differs from a fresh build"
         );
+        assert!(
+            c.edges() == fresh.edges(),
+            "step {step}: the maintained edges differ from a fresh build"
+        );
         assert_eq!(open_edges(c.surface()), 0, "step {step}: S^E has holes");
     }
     assert!(event_steps >= 3, "only {event_steps} event steps");
     assert_eq!(
-        m.connectivity().cells_surface_rebuilds(),
+        m.connectivity().cell_triangulation_rebuilds(),
         Some(0),
         "the cells-only triangulation was rebuilt instead of following the events"
     );

@@ -106,8 +106,8 @@ fn same_seed_same_csv_bit_for_bit() {
 
 /// The renewing must-show on a shortened run (1 realisation, 14 h: the window 12-14 h of the paper's
 /// 12-48 h; the full run: `cargo run --release -- run scenes/renewing.toml --out out/renewing`). The scene
-/// takes S^E from the cells-only triangulation (`surface_from_cells`); with MODEL.md's all-node S^E the
-/// deformable sheet tears after ~1.5 h (see `surface_from_cells_closes_the_holes_of_the_all_node_surface`).
+/// takes S^E from the cells-only triangulation (`cell_triangulation`); with MODEL.md's all-node S^E the
+/// deformable sheet tears after ~1.5 h (see `cell_triangulation_closes_the_holes_of_the_all_node_surface`).
 #[test]
 fn renewing_deformable_stays_flatter_than_base_and_keeps_its_count() {
     let out = scratch("renewing");
@@ -115,7 +115,7 @@ fn renewing_deformable_stays_flatter_than_base_and_keeps_its_count() {
     assert!(s
         .variants
         .iter()
-        .all(|v| v.params.surface_from_cells == 1.0));
+        .all(|v| v.params.cell_triangulation == 1.0));
     let res = run(&s, &out, 1, 14.0);
     let mean = |v: &str| {
         let r = &res.of(v)[0];

@@ -122,7 +122,7 @@ class _Params(Structure):
             "migratory_half_width",
             "z_gap",
             "bending_delta",
-            "surface_from_cells",
+            "cell_triangulation",
         )
     ] + [("reserved", c_double * 22)]
 
