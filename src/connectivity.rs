@@ -504,15 +504,19 @@ impl Connectivity {
             _ => {
                 items.clear();
                 for t in 0..n_tets as u32 {
-                    items.extend((0..5u8).map(|k| (t, k)));
+                    items.extend(
+                        (0..5u8)
+                            .filter(|&k| {
+                                k == 4 || self.tri.adjacent(t as usize, k as usize).0 >= t as usize
+                            })
+                            .map(|k| (t, k)),
+                    );
                 }
             }
         }
+        // Every item is tested: orientations, and faces from the smaller of their two tetrahedra.
+        let tested = items.len();
         let check = self.test(items.iter().copied());
-        let tested = items
-            .iter()
-            .filter(|&&(t, k)| k == 4 || self.tri.adjacent(t as usize, k as usize).0 >= t as usize)
-            .count();
         self.scratch.2 = items;
         self.stats.checks += 1;
         self.stats.tested += tested as u64;

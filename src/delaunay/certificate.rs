@@ -36,16 +36,23 @@ pub struct Certificate {
     /// of tetrahedron `t` ceasing to be locally Delaunay (the same from both of its tetrahedra);
     /// `tol[t][4]` the same for its positive orientation. 0 when not certified at all (degenerate).
     pub tol: Vec<[f32; 5]>,
+    /// `tmin[t]`: the smallest of `tol[t]` and of its neighbours' tolerances of their faces with `t`.
+    tmin: Vec<f32>,
 }
 
 impl Certificate {
     /// The predicates the current positions do not spare, into `out`: `(t, k)` with `k = 4` for the
-    /// orientation of `t`, each face once (from the smaller of its two tetrahedra). A predicate is spared
-    /// when every one of its points is within its tolerance of its reference: with `delta_i` node `i`'s
-    /// displacement (max norm, plus a relative `1e-6` for the rounding of `current`), the orientation of
-    /// `t` is tested when `max_{i in t} delta_i >= tol`, a face when the same maximum over both of its
-    /// tetrahedra is (a superset of its five points). Degenerate predicates (`tol = 0`) are always
-    /// tested. `delta` and `dm` are scratch. Returns how many nodes moved beyond the top skin.
+    /// orientation of `t`, each face once (from the smaller of its two tetrahedra), in increasing order.
+    /// A predicate is spared when every one of its points is within its tolerance of its reference: with
+    /// `delta_i` node `i`'s displacement (max norm, plus a relative `1e-6` for the rounding of
+    /// `current`), the orientation of `t` is tested when `max_{i in t} delta_i >= tol`, a face when the
+    /// same maximum over both of its tetrahedra is (a superset of its five points). Degenerate predicates
+    /// (`tol = 0`) are always tested. `delta` and `dm` are scratch. Returns how many nodes moved beyond
+    /// the top skin.
+    ///
+    /// Only the tetrahedra whose maximum displacement reaches their `tmin` (the smallest tolerance of
+    /// their orientation and of their faces, read from either side) are looked at: a face of two
+    /// tetrahedra that are both below it is spared, since its tolerance is at least each side's `tmin`.
     pub fn select(
         &self,
         tri: &PeriodicDelaunay,
@@ -71,27 +78,58 @@ impl Certificate {
             }
             delta.push(d);
         }
+        let n_t = self.tol.len();
+        debug_assert_eq!(self.tmin.len(), n_t);
         dm.clear();
-        dm.extend(
-            tri.tets
-                .iter()
-                .map(|v| v.iter().fold(0.0f64, |m, x| m.max(delta[x.0 as usize]))),
-        );
-        for (t, l) in self.tol.iter().enumerate() {
-            let d = dm[t];
+        dm.extend(tri.tets.iter().map(|v| {
+            delta[v[0].0 as usize]
+                .max(delta[v[1].0 as usize])
+                .max(delta[v[2].0 as usize])
+                .max(delta[v[3].0 as usize])
+        }));
+        let hot = |t: usize| dm[t] >= self.tmin[t] as f64;
+        for t in 0..n_t {
+            if !hot(t) {
+                continue;
+            }
+            let (d, l) = (dm[t], &self.tol[t]);
+            for (k, &lk) in l.iter().take(4).enumerate() {
+                let (u, sh) = tri.adjacent[t][k];
+                let u = u as usize;
+                if u >= n_t {
+                    // An inconsistent complex: the test reports it.
+                    out.push((t as u32, k as u8));
+                    continue;
+                }
+                if u >= t {
+                    if d.max(dm[u]) >= lk as f64 {
+                        out.push((t as u32, k as u8));
+                    }
+                } else if !hot(u) {
+                    // The face belongs to the smaller tetrahedron `u`, which is not looked at: tested
+                    // (from `u`) against `u`'s tolerance of it.
+                    let back = (t as u32, [-sh[0], -sh[1], -sh[2]]);
+                    match (0..4).find(|&j| tri.adjacent[u][j] == back) {
+                        Some(j) => {
+                            if d.max(dm[u]) >= self.tol[u][j] as f64 {
+                                out.push((u as u32, j as u8));
+                            }
+                        }
+                        // An inconsistent complex: every face of `u` towards `t`.
+                        None => out.extend(
+                            (0..4)
+                                .filter(|&j| tri.adjacent[u][j].0 as usize == t)
+                                .map(|j| (u as u32, j as u8)),
+                        ),
+                    }
+                }
+            }
             if d >= l[4] as f64 {
                 out.push((t as u32, 4));
             }
-            for (k, &lk) in l.iter().take(4).enumerate() {
-                let u = tri.adjacent[t][k].0 as usize;
-                if u < t {
-                    continue;
-                }
-                if d.max(dm.get(u).copied().unwrap_or(f64::INFINITY)) >= lk as f64 {
-                    out.push((t as u32, k as u8));
-                }
-            }
         }
+        out.sort_unstable();
+        out.dedup();
         stale
     }
 }
@@ -132,6 +170,7 @@ impl PeriodicDelaunay {
             reference,
             top: TOP_SKIN * self.spacing(),
             tol: vec![[0.0; 5]; self.tets.len()],
+            tmin: vec![0.0; self.tets.len()],
         };
         let all: Vec<u32> = (0..self.tets.len() as u32).collect();
         self.recertify(&mut c, &all);
@@ -143,8 +182,14 @@ impl PeriodicDelaunay {
     /// tetrahedra first.
     pub fn recertify(&self, c: &mut Certificate, slots: &[u32]) {
         c.tol.resize(self.tets.len(), [0.0; 5]);
+        c.tmin.resize(self.tets.len(), 0.0);
         let frame = self.frame(std::mem::take(&mut c.reference));
         let top = c.top;
+        // A face between two slots is written by the later one (its value overwrites the earlier's):
+        // with the slots in increasing order, the earlier one need not compute it.
+        let sorted = slots.windows(2).all(|w| w[0] < w[1]);
+        let written_later =
+            |t: usize, u: u32| sorted && u as usize > t && slots.binary_search(&u).is_ok();
         for &t in slots {
             let t = t as usize;
             let v = self.tets[t];
@@ -155,6 +200,9 @@ impl PeriodicDelaunay {
                 _ => 0.0,
             };
             for k in 0..4 {
+                if written_later(t, self.adjacent[t][k].0) {
+                    continue;
+                }
                 let x = match self.opposite(t, k) {
                     Some(e) => match frame.insphere_tolerance([rv[0], rv[1], rv[2], rv[3], e], top)
                     {
@@ -173,5 +221,36 @@ impl PeriodicDelaunay {
             }
         }
         c.reference = frame.base;
+        for &t in slots {
+            let t = t as usize;
+            c.tmin[t] = self.tmin_of(c, t);
+            for k in 0..4 {
+                let u = self.adjacent[t][k].0 as usize;
+                if u < c.tmin.len() {
+                    c.tmin[u] = self.tmin_of(c, u);
+                }
+            }
+        }
+    }
+
+    /// The smallest tolerance of tetrahedron `t`'s orientation and faces, each face's from both sides
+    /// (the same on a consistent complex).
+    fn tmin_of(&self, c: &Certificate, t: usize) -> f32 {
+        let mut m = c.tol[t].iter().fold(f32::INFINITY, |m, &x| m.min(x));
+        for k in 0..4 {
+            let (u, sh) = self.adjacent[t][k];
+            let back = (t as u32, [-sh[0], -sh[1], -sh[2]]);
+            match self.adjacent.get(u as usize) {
+                Some(a) => {
+                    if let Some(j) = (0..4).find(|&j| a[j] == back) {
+                        m = m.min(c.tol[u as usize][j]);
+                    } else {
+                        m = 0.0;
+                    }
+                }
+                None => m = 0.0,
+            }
+        }
+        m
     }
 }
