@@ -76,6 +76,8 @@ pub struct CheckStats {
     pub renewals: u64,
     /// Checks since the last renewal.
     pub since_renewal: u64,
+    /// Exact predicate evaluations since the last renewal.
+    pub tested_since_renewal: u64,
 }
 
 /// The outcome of the exact check of a maintained triangulation against moved positions.
@@ -403,6 +405,7 @@ impl Connectivity {
         self.cert = Some(self.tri.certificate(self.tri.positions().to_vec()));
         self.stats.renewals += 1;
         self.stats.since_renewal = 0;
+        self.stats.tested_since_renewal = 0;
     }
 
     /// Recomputes the stored-frame edges and triangles from the triangulation's and the wrap shifts.
@@ -473,9 +476,11 @@ impl Connectivity {
     /// The check of [`Connectivity::is_delaunay`], with the failing faces.
     ///
     /// With a certificate, only the predicates it does not spare are tested. The certificate is renewed
-    /// at the current positions (every tolerance recomputed, a few times the cost of testing everything)
-    /// when there is none, or when more than an eighth of the predicates had to be tested and at least 16
-    /// checks have passed since the last renewal (so fast motion does not renew every step).
+    /// at the current positions (every tolerance recomputed, about three times the cost of testing
+    /// everything) when there is none, or when the checks since the last renewal have together tested
+    /// twice as many predicates as there are (the tests a renewal would have spared have then cost about
+    /// as much as it does: the rent-or-buy rule) and at least 4 checks have passed (so that motion too
+    /// fast for any certificate does not renew every other step).
     fn check(&mut self, pos: &[Vec3]) -> Check {
         if pos.len() != self.wrap_shift.len() {
             return Check::Invalid;
@@ -522,9 +527,10 @@ impl Connectivity {
         self.stats.tested += tested as u64;
         self.stats.total += total as u64;
         self.stats.since_renewal += 1;
+        self.stats.tested_since_renewal += tested as u64;
         let renew = match &self.cert {
             Some(c) if c.tol.len() == n_tets => {
-                8 * tested > total && self.stats.since_renewal >= 16
+                self.stats.tested_since_renewal >= 2 * total as u64 && self.stats.since_renewal >= 4
             }
             _ => true,
         };
@@ -533,6 +539,7 @@ impl Connectivity {
             self.cert = Some(self.tri.certificate(reference));
             self.stats.renewals += 1;
             self.stats.since_renewal = 0;
+            self.stats.tested_since_renewal = 0;
         }
         check
     }
