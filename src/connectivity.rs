@@ -12,7 +12,7 @@
 
 use crate::delaunay::predicates::Frame;
 use crate::delaunay::{
-    Certificate, DelaunayError, Image, Options, PeriodicDelaunay, UpdateOutcome,
+    Certificate, DelaunayError, Image, Options, PeriodicDelaunay, UpdateOutcome, FACE,
 };
 use crate::error::{Error, Result};
 use crate::geometry::{PeriodicBox, PeriodicEdge, PeriodicTriangle, Shift, Vec3};
@@ -27,6 +27,10 @@ pub struct Connectivity {
     /// Edges and `S^E` in the triangulation's frame (positions wrapped at build).
     tri_edges: Vec<PeriodicEdge>,
     tri_surface: Vec<PeriodicTriangle>,
+    /// The sides `tri_surface` is made of, in [`side_order`], and the kinds they were found with (a
+    /// repair recomputes only the sides of the tetrahedra it changed).
+    sides: Vec<SurfaceSide>,
+    sides_kinds: Vec<Kind>,
     /// The same in the frame of the stored positions.
     edges: Vec<PeriodicEdge>,
     surface: Vec<PeriodicTriangle>,
@@ -137,13 +141,14 @@ impl Connectivity {
         let tri = PeriodicDelaunay::build_with(&wrapped, bbox, &Options { gap: z_gap, lz })
             .map_err(geometry_error)?;
         let tri_edges = tri.periodic_edges();
-        let tri_surface = epithelial_surface(&tri, kinds);
         let frame = tri.frame(Vec::new());
         let mut c = Connectivity {
             tri,
             wrap_shift,
             tri_edges,
-            tri_surface,
+            tri_surface: Vec::new(),
+            sides: Vec::new(),
+            sides_kinds: Vec::new(),
             edges: Vec::new(),
             surface: Vec::new(),
             frame,
@@ -153,6 +158,7 @@ impl Connectivity {
             cells: None,
             generation: 0,
         };
+        c.resurface(kinds, None);
         c.reframe();
         Ok(c)
     }
@@ -225,7 +231,7 @@ impl Connectivity {
                         None => self.renew_certificate(),
                     }
                     self.tri_edges = self.tri.periodic_edges();
-                    self.tri_surface = epithelial_surface(&self.tri, kinds);
+                    self.resurface(kinds, Some(&rep.changed));
                     self.reframe();
                     return Ok(UpdateOutcome::Repaired { flips: rep.flips });
                 }
@@ -246,7 +252,7 @@ impl Connectivity {
         self.wrap_shift = shifts;
         self.renew_certificate();
         self.tri_edges = self.tri.periodic_edges();
-        self.tri_surface = epithelial_surface(&self.tri, kinds);
+        self.resurface(kinds, None);
         self.frame.len = [bbox.lx, bbox.ly, self.tri.lz()];
         self.frame.shear = self.tri.shear();
         self.reframe();
@@ -395,9 +401,53 @@ impl Connectivity {
             }
         }
         self.tri_edges = self.tri.periodic_edges();
-        self.tri_surface = epithelial_surface(&self.tri, kinds);
+        self.resurface(kinds, None);
         self.reframe();
         Ok(())
+    }
+
+    /// Recomputes `S^E` (in the triangulation's frame): from every tetrahedron, or, with `changed`
+    /// (sorted; the tetrahedra a repair made or moved, every other one below the current count kept its
+    /// vertices), from the sides of the others as they were and those of the changed ones anew. The
+    /// result is the same either way; the kinds must be those of the last recomputation for the second
+    /// (else the first is made).
+    fn resurface(&mut self, kinds: &[Kind], changed: Option<&[u32]>) {
+        let n_t = self.tri.tetrahedra().len();
+        match changed {
+            Some(ch) if self.sides_kinds == kinds => {
+                self.sides
+                    .retain(|s| (s.2 as usize) < n_t && ch.binary_search(&s.2).is_err());
+                let mut fresh = Vec::new();
+                for &t in ch {
+                    surface_sides_of(&self.tri, kinds, t as usize, &mut fresh);
+                }
+                fresh.sort_unstable_by(side_order);
+                let old = std::mem::take(&mut self.sides);
+                let (mut i, mut j) = (0, 0);
+                self.sides.reserve(old.len() + fresh.len());
+                while i < old.len() && j < fresh.len() {
+                    if side_order(&old[i], &fresh[j]).is_le() {
+                        self.sides.push(old[i]);
+                        i += 1;
+                    } else {
+                        self.sides.push(fresh[j]);
+                        j += 1;
+                    }
+                }
+                self.sides.extend_from_slice(&old[i..]);
+                self.sides.extend_from_slice(&fresh[j..]);
+            }
+            _ => {
+                self.sides.clear();
+                for t in 0..n_t {
+                    surface_sides_of(&self.tri, kinds, t, &mut self.sides);
+                }
+                self.sides.sort_unstable_by(side_order);
+                self.sides_kinds.clear();
+                self.sides_kinds.extend_from_slice(kinds);
+            }
+        }
+        self.tri_surface = surface_from_sides(&self.sides);
     }
 
     /// A new certificate with the triangulation's own positions as reference.
@@ -652,24 +702,66 @@ impl CellsSurface {
 /// gap; such a face would join the sheet's top and bottom through the closure and is skipped; in a
 /// triangulation of the cells alone the epithelium's top faces meet the lowest stromal layer that way).
 pub fn epithelial_surface(tri: &PeriodicDelaunay, kinds: &[Kind]) -> Vec<PeriodicTriangle> {
+    let mut sides = Vec::new();
+    for t in 0..tri.tetrahedra().len() {
+        surface_sides_of(tri, kinds, t, &mut sides);
+    }
+    sides.sort_unstable_by(side_order);
+    surface_from_sides(&sides)
+}
+
+/// One side of a triangle of `S^E`: its key (vertices sorted by (node, offset) after translating the
+/// smallest to offset zero), the triangle oriented away from the stromal vertex, and the tetrahedron
+/// whose face it is.
+type SurfaceSide = ([Image; 3], PeriodicTriangle, u32);
+
+/// The order of [`SurfaceSide`]s: key, then triangle (the smaller of a triangle's two orientations
+/// first), then tetrahedron.
+fn side_order(a: &SurfaceSide, b: &SurfaceSide) -> std::cmp::Ordering {
+    a.0.cmp(&b.0)
+        .then_with(|| (a.1.v, a.1.shift).cmp(&(b.1.v, b.1.shift)))
+        .then_with(|| a.2.cmp(&b.2))
+}
+
+/// `S^E` from its sides in [`side_order`]: each key once, with the smaller triangle (a triangle with
+/// stromal tetrahedra on both sides is found twice, once per orientation; keeping the smaller makes the
+/// choice independent of the order of the tetrahedra).
+fn surface_from_sides(sides: &[SurfaceSide]) -> Vec<PeriodicTriangle> {
+    let mut out: Vec<PeriodicTriangle> = Vec::new();
+    let mut last: Option<&[Image; 3]> = None;
+    for s in sides {
+        if last != Some(&s.0) {
+            out.push(s.1);
+            last = Some(&s.0);
+        }
+    }
+    out
+}
+
+/// The sides of `S^E` among the four faces of tetrahedron `t` (see [`epithelial_surface`]), into `out`.
+fn surface_sides_of(tri: &PeriodicDelaunay, kinds: &[Kind], t: usize, out: &mut Vec<SurfaceSide>) {
     let kind = |im: &Image| kinds[im.0 as usize];
-    let mut found: Vec<([Image; 3], PeriodicTriangle)> = Vec::new();
+    let v = tri.tetrahedra()[t];
+    if v.iter().filter(|x| kind(x) == Kind::Epithelial).count() < 3 {
+        return;
+    }
     // (Images are compared as (node, offset): the key order of the symbolic perturbation.)
-    for f in tri.faces() {
-        if kind(&f.opposite) != Kind::Stromal
-            || !f.vertices.iter().all(|v| kind(v) == Kind::Epithelial)
+    for k in 0..4 {
+        let vertices = FACE[k].map(|m| v[m]);
+        let opposite = v[k];
+        if kind(&opposite) != Kind::Stromal || !vertices.iter().all(|v| kind(v) == Kind::Epithelial)
         {
             continue;
         }
-        let z0 = f.vertices[0].1[2];
-        if f.vertices.iter().any(|v| v.1[2] != z0) || f.opposite.1[2] != z0 {
+        let z0 = vertices[0].1[2];
+        if vertices.iter().any(|v| v.1[2] != z0) || opposite.1[2] != z0 {
             continue;
         }
         // The face's normal points at the stromal vertex: reverse it so that it points away, then rotate
         // (keeping the orientation) so that the smallest (node, offset) comes first. The triangle is then
         // the same whichever tetrahedron it was found from, so forces are summed in the same order on a
         // maintained triangulation and on a fresh build of the same positions.
-        let mut oriented = [f.vertices[0], f.vertices[2], f.vertices[1]];
+        let mut oriented = [vertices[0], vertices[2], vertices[1]];
         let first = (0..3)
             .min_by(|&i, &j| oriented[i].cmp(&oriented[j]))
             .unwrap_or(0);
@@ -682,20 +774,44 @@ pub fn epithelial_surface(tri: &PeriodicDelaunay, kinds: &[Kind]) -> Vec<Periodi
             shift,
         };
         // Key: vertices sorted by (node, offset) after translating the smallest node to offset zero.
-        let mut key = f.vertices;
+        let mut key = vertices;
         key.sort();
         let base = key[0].1;
         for v in key.iter_mut() {
             v.1 = [v.1[0] - base[0], v.1[1] - base[1], v.1[2] - base[2]];
         }
-        found.push((key, tri));
+        out.push((key, tri, t as u32));
     }
-    // A triangle with stromal tetrahedra on both sides is found twice, once per orientation: keep the
-    // smaller, so the choice does not depend on the order of the tetrahedra.
-    found.sort_by(|a, b| {
-        a.0.cmp(&b.0)
-            .then_with(|| (a.1.v, a.1.shift).cmp(&(b.1.v, b.1.shift)))
-    });
-    found.dedup_by(|a, b| a.0 == b.0);
-    found.into_iter().map(|(_, t)| t).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{new_lattice, LatticeSize, Model, Params};
+
+    /// The surface a repair patches (the sides of the tetrahedra it changed recomputed, the others
+    /// kept) is the surface recomputed from every tetrahedron, triangle for triangle and in order.
+    #[test]
+    fn surface_patched_after_repairs_equals_the_surface_recomputed() {
+        let size = LatticeSize {
+            nx: 8,
+            ny: 10,
+            nz: 2,
+            ng: 1,
+        };
+        let t = new_lattice(size, [0.25; 3], Params::default(), 5).unwrap();
+        let mut m = Model::new(t).unwrap();
+        let mut changed = 0;
+        for step in 0..150 {
+            let before = m.connectivity().tri_surface.clone();
+            m.step(1).unwrap();
+            let c = m.connectivity();
+            let fresh = epithelial_surface(&c.tri, m.tissue().kinds());
+            assert!(!fresh.is_empty());
+            assert!(c.tri_surface == fresh, "step {step}: patched S^E differs");
+            changed += (c.tri_surface != before) as u32;
+        }
+        assert!(m.events().repairs > 0 && m.events().rebuilds == 0);
+        assert!(changed > 0, "no repair changed S^E: the test shows nothing");
+    }
 }
