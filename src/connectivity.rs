@@ -640,6 +640,9 @@ impl Connectivity {
         if fails.is_empty() {
             Check::Delaunay
         } else {
+            // In increasing order, whatever the order of the items: the repair starts from them.
+            fails.sort_unstable();
+            fails.dedup();
             Check::Fails(fails)
         }
     }

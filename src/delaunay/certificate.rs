@@ -42,7 +42,8 @@ pub struct Certificate {
 
 impl Certificate {
     /// The predicates the current positions do not spare, into `out`: `(t, k)` with `k = 4` for the
-    /// orientation of `t`, each face once (from the smaller of its two tetrahedra), in increasing order.
+    /// orientation of `t`, each face once (from the smaller of its two tetrahedra; in no particular order,
+    /// and on an inconsistent complex possibly more than once).
     /// A predicate is spared when every one of its points is within its tolerance of its reference: with
     /// `delta_i` node `i`'s displacement (max norm, plus a relative `1e-6` for the rounding of
     /// `current`), the orientation of `t` is tested when `max_{i in t} delta_i >= tol`, a face when the
@@ -128,8 +129,6 @@ impl Certificate {
                 out.push((t as u32, 4));
             }
         }
-        out.sort_unstable();
-        out.dedup();
         stale
     }
 }
@@ -221,15 +220,29 @@ impl PeriodicDelaunay {
             }
         }
         c.reference = frame.base;
-        for &t in slots {
-            let t = t as usize;
-            c.tmin[t] = self.tmin_of(c, t);
-            for k in 0..4 {
-                let u = self.adjacent[t][k].0 as usize;
-                if u < c.tmin.len() {
-                    c.tmin[u] = self.tmin_of(c, u);
-                }
+        // The slots and their neighbours, each once.
+        let n_t = c.tmin.len();
+        let mut touched: Vec<usize> = slots
+            .iter()
+            .flat_map(|&t| {
+                let t = t as usize;
+                self.adjacent[t].iter().map(|a| a.0 as usize).chain([t])
+            })
+            .filter(|&u| u < n_t)
+            .collect();
+        if 4 * touched.len() > n_t {
+            let mut mark = vec![false; n_t];
+            for &t in &touched {
+                mark[t] = true;
             }
+            touched.clear();
+            touched.extend((0..n_t).filter(|&t| mark[t]));
+        } else {
+            touched.sort_unstable();
+            touched.dedup();
+        }
+        for t in touched {
+            c.tmin[t] = self.tmin_of(c, t);
         }
     }
 

@@ -139,6 +139,15 @@ fn tolerance(v: Fe, bound: f64, top: f64) -> f64 {
     (margin / bound * (1.0 - 1e-9)).min(top)
 }
 
+/// A coordinate difference widened by `spread` (see [`Frame::fe_rel_spread`]).
+#[inline]
+fn spread(d: [Fe; 3], spread: f64) -> [Fe; 3] {
+    d.map(|x| Fe {
+        v: x.v,
+        e: x.e + spread,
+    })
+}
+
 /// `(a - e) + k L` with its rounding error bound.
 #[inline]
 fn fe_diff(a: f64, e: f64, k: i32, l: f64) -> Fe {
@@ -327,11 +336,7 @@ impl Frame {
         let v = fe_det3(&a, &b, &c);
         let sign = v.certain_sign()?;
         let s = 2.0 * top;
-        let (a, b, c) = (
-            self.fe_rel_spread(p[0], p[3], s),
-            self.fe_rel_spread(p[1], p[3], s),
-            self.fe_rel_spread(p[2], p[3], s),
-        );
+        let (a, b, c) = (spread(a, s), spread(b, s), spread(c, s));
         let g = [fe_cross(&b, &c), fe_cross(&c, &a), fe_cross(&a, &b)];
         let mut bound = 0.0;
         for k in 0..3 {
@@ -358,7 +363,7 @@ impl Frame {
             .sub(l[0].mul(fe_det3(&r[1], &r[2], &r[3])));
         let sign = v.certain_sign()?;
         let s = 2.0 * top;
-        let r = [0, 1, 2, 3].map(|i| self.fe_rel_spread(p[i], p[4], s));
+        let r = r.map(|d| spread(d, s));
         let rows: [[Fe; 4]; 4] = [0, 1, 2, 3].map(|i| {
             let d = &r[i];
             [
