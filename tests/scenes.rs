@@ -105,9 +105,10 @@ fn same_seed_same_csv_bit_for_bit() {
 }
 
 /// The renewing must-show on a shortened run (1 realisation, 14 h: the window 12-14 h of the paper's
-/// 12-48 h; the full run: `cargo run --release -- run scenes/renewing.toml --out out/renewing`). The scene
-/// takes S^E from the cells-only triangulation (`cell_triangulation`); with MODEL.md's all-node S^E the
-/// deformable sheet tears after ~1.5 h (see `cell_triangulation_closes_the_holes_of_the_all_node_surface`).
+/// 12-48 h; the full run: `cargo run --release -- run scenes/renewing.toml --out out/renewing`, whose
+/// figures the README quotes). The scene takes the cell-cell edges and S^E from the cells-only
+/// triangulation (`cell_triangulation`); with MODEL.md's one triangulation the deformable sheet tears
+/// after ~1.5 h (see `cell_triangulation_closes_the_holes_of_the_all_node_surface`).
 #[test]
 fn renewing_deformable_stays_flatter_than_base_and_keeps_its_count() {
     let out = scratch("renewing");
