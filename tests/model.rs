@@ -200,28 +200,32 @@ fn maintained_connectivity_equals_a_fresh_build_every_step() {
     }
 }
 
+/// Realisation `seed` of variant `variant` of the shipped renewing scene, with `cell_triangulation` set.
+fn renewing_model(variant: &str, cell_triangulation: f64, seed: u64) -> Model {
+    use epithelium::scene::file::Scene;
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/renewing.toml");
+    let scene = Scene::load(std::path::Path::new(path)).unwrap();
+    let mut v = scene
+        .variants
+        .iter()
+        .find(|v| v.name == variant)
+        .unwrap()
+        .clone();
+    v.params
+        .set("cell_triangulation", cell_triangulation)
+        .unwrap();
+    epithelium::scene::run::build_model(&scene, &v, seed).unwrap()
+}
+
 /// Divisions and removals followed incrementally (parents and the dead removed, daughters inserted, no
 /// rebuild) give, at every step of a renewing tissue, the connectivity a fresh build of the refreshed
 /// positions gives.
 #[test]
 fn connectivity_after_divisions_and_deaths_equals_a_fresh_build() {
     use epithelium::connectivity::Connectivity;
-    use epithelium::scene::file::Scene;
-    use epithelium::scene::run::build_model;
-    let text =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/renewing.toml"))
-            .unwrap();
-    let scene = Scene::parse(&text, "scenes/renewing.toml").unwrap();
-    let mut v = scene
-        .variants
-        .iter()
-        .find(|v| v.name == "base")
-        .unwrap()
-        .clone();
     // The all-node triangulation's S^E (MODEL.md's) is compared here; the scene's option
     // `cell_triangulation` has its own test (`maintained_cells_only_surface_equals_a_fresh_build`).
-    v.params.set("cell_triangulation", 0.0).unwrap();
-    let mut m = build_model(&scene, &v, 7).unwrap();
+    let mut m = renewing_model("base", 0.0, 7);
     let (mut event_steps, mut steps) = (0, 0);
     let done = |m: &epithelium::Model| {
         let e = m.events();
@@ -370,20 +374,7 @@ fn cell_triangulation_closes_the_holes_of_the_all_node_surface() {
 /// deformable tissue with divisions and deaths, and was never rebuilt.
 #[test]
 fn maintained_cells_only_surface_equals_a_fresh_build() {
-    use epithelium::scene::file::Scene;
-    use epithelium::scene::run::build_model;
-    let text =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/renewing.toml"))
-            .unwrap();
-    let scene = Scene::parse(&text, "scenes/renewing.toml").unwrap();
-    let mut v = scene
-        .variants
-        .iter()
-        .find(|v| v.name == "deformable")
-        .unwrap()
-        .clone();
-    v.params.set("cell_triangulation", 1.0).unwrap();
-    let mut m = build_model(&scene, &v, 7).unwrap();
+    let mut m = renewing_model("deformable", 1.0, 7);
     let mut event_steps = 0;
     for step in 0..600 {
         let before = m.events();
