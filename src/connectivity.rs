@@ -212,7 +212,11 @@ impl Connectivity {
         if same_nodes && pos.len() == self.wrap_shift.len() {
             c.pos.clear();
             c.pos.extend(c.index.iter().map(|&i| pos[i as usize]));
-            c.conn.refresh(&c.pos, &c.kinds)?;
+            if matches!(c.conn.refresh(&c.pos, &c.kinds)?, UpdateOutcome::Kept) {
+                // Its edges and S^E are unchanged (and the main one reframed itself if it changed):
+                // nothing to recompute, and the generation (force plans) stays.
+                return Ok(());
+            }
         } else {
             let rebuilds = c.rebuilds + 1;
             **c = CellsSurface::build(pos, kinds, bbox, c.z_gap)?;
