@@ -112,11 +112,6 @@ impl MigrationData {
         self.z_ref - Z_HALF
     }
 
-    /// Number of x bins of the speed profile.
-    pub fn speed_bins(&self) -> usize {
-        self.speeds.len()
-    }
-
     /// The quantile `q` of the sampled epithelial z in x bins `[ix0, ix1)` (bin centres: resolution
     /// `Z_BIN`); NaN without samples.
     pub fn z_quantile(&self, ix0: usize, ix1: usize, q: f64) -> f64 {

@@ -354,11 +354,7 @@ fn write_figures(rep: &MigrationReport, out: &Path) -> Result<()> {
         .speed
         .iter()
         .map(|b| {
-            let r = match b.region {
-                Region::Proliferative => "P",
-                Region::Migratory => "M",
-                Region::Death => "D",
-            };
+            let r = region_name(b.region)[..1].to_uppercase();
             format!("{:.0}-{:.0} {r}", b.x_lo, b.x_hi)
         })
         .collect();
