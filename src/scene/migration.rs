@@ -441,8 +441,8 @@ impl Tracker {
         let g: Vec<f64> = nums(line("geometry")?, 6, "geometry")?;
         let n: Vec<u64> = nums(line("sizes")?, 6, "sizes")?;
         let (nx, ny, nz, nb) = (n[0] as usize, n[1] as usize, n[2] as usize, n[3] as usize);
-        if nx.checked_mul(nz).is_none_or(|v| v > 1 << 24)
-            || ny.checked_mul(nz).is_none_or(|v| v > 1 << 24)
+        if nx.checked_mul(nz).map_or(true, |v| v > 1 << 24)
+            || ny.checked_mul(nz).map_or(true, |v| v > 1 << 24)
             || nb == 0
             || nb > 1 << 16
         {
