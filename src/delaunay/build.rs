@@ -267,10 +267,9 @@ fn cloud_round(
         sup.swap(0, 1);
     }
     pts.extend(sup);
-    let mut tri = CloudTriangulation::new(pts);
-    let (mut cav, mut bnd, mut links) = (Vec::new(), Vec::new(), FxHashMap::default());
+    let mut tri = CloudTriangulation::new(pts, &fr);
     for p in 0..np as u32 {
-        if !tri.insert(&fr, p, &mut cav, &mut bnd, &mut links) {
+        if !tri.insert(&fr, p) {
             return Err(DelaunayError::Failed {
                 reason: format!("could not locate cloud point {p}"),
             });
@@ -627,48 +626,73 @@ pub(crate) fn pair_faces(tets: &[[Image; 4]]) -> Result<Vec<[(u32, Offset); 4]>,
     Ok(adj)
 }
 
-/// The sorted, deduplicated canonical edges of the tetrahedra. Sorted as packed 128-bit keys (nodes
-/// and offsets in a fixed-width layout whose integer order is the order of `Edge`), which is several
-/// times faster than sorting the structs.
+/// The sorted, deduplicated canonical edges of the tetrahedra: bucketed by their first node (a counting
+/// sort), then each node's few keys (the other node and the packed shift, whose integer order is the
+/// order of `Edge`) sorted and deduplicated. Several times faster than sorting all `6 T` edges at once.
 pub(crate) fn edge_list(tets: &[[Image; 4]]) -> Vec<Edge> {
-    const B: i64 = 1 << 15;
-    let fits = |e: &Edge| e.shift.iter().all(|&x| (x as i64) > -B && (x as i64) < B);
-    let mut keys: Vec<u128> = Vec::with_capacity(tets.len() * 6);
-    let mut wide: Vec<Edge> = Vec::new();
+    // Shifts within (-B, B) pack into 10 bits each.
+    const B: i32 = 512;
+    let n = tets
+        .iter()
+        .flat_map(|v| v.iter().map(|x| x.0))
+        .max()
+        .map_or(0, |m| m as usize + 1);
+    let mut start = vec![0u32; n + 1];
     for v in tets {
         for i in 0..4 {
             for j in i + 1..4 {
                 let e = Edge::between(v[i], v[j]);
-                if !fits(&e) {
-                    wide.push(e);
-                    continue;
+                if !e.shift.iter().all(|&x| x > -B && x < B) {
+                    return edge_list_wide(tets);
                 }
-                let sh = |x: i32| (x as i64 + B) as u128;
-                keys.push(
-                    (e.i as u128) << 96
-                        | (e.j as u128) << 64
-                        | sh(e.shift[0]) << 32
-                        | sh(e.shift[1]) << 16
-                        | sh(e.shift[2]),
-                );
+                start[e.i as usize + 1] += 1;
             }
         }
     }
-    keys.sort_unstable();
-    keys.dedup();
-    let un = |k: u128, p: u32| ((k >> p) & 0xffff) as i64 as i32 - B as i32;
-    let mut edges: Vec<Edge> = keys
-        .into_iter()
-        .map(|k| Edge {
-            i: (k >> 96) as u32,
-            j: (k >> 64) as u32,
-            shift: [un(k, 32), un(k, 16), un(k, 0)],
-        })
-        .collect();
-    if !wide.is_empty() {
-        edges.extend(wide);
-        edges.sort_unstable();
-        edges.dedup();
+    for i in 0..n {
+        start[i + 1] += start[i];
     }
+    let mut fill = start.clone();
+    let mut keys = vec![0u64; start[n] as usize];
+    let pack =
+        |s: Offset| (((s[0] + B) as u64) << 20) | (((s[1] + B) as u64) << 10) | (s[2] + B) as u64;
+    for v in tets {
+        for i in 0..4 {
+            for j in i + 1..4 {
+                let e = Edge::between(v[i], v[j]);
+                let slot = &mut fill[e.i as usize];
+                keys[*slot as usize] = (e.j as u64) << 32 | pack(e.shift);
+                *slot += 1;
+            }
+        }
+    }
+    let unpack = |k: u64, p: u32| ((k >> p) & 0x3ff) as i32 - B;
+    let mut edges = Vec::with_capacity(keys.len() / 4);
+    for i in 0..n {
+        let bucket = &mut keys[start[i] as usize..start[i + 1] as usize];
+        bucket.sort_unstable();
+        let mut last = u64::MAX;
+        for &k in bucket.iter() {
+            if k != last {
+                edges.push(Edge {
+                    i: i as u32,
+                    j: (k >> 32) as u32,
+                    shift: [unpack(k, 20), unpack(k, 10), unpack(k, 0)],
+                });
+                last = k;
+            }
+        }
+    }
+    edges
+}
+
+/// `edge_list` for shifts of any size: sorts the edges themselves.
+fn edge_list_wide(tets: &[[Image; 4]]) -> Vec<Edge> {
+    let mut edges: Vec<Edge> = tets
+        .iter()
+        .flat_map(|v| (0..4).flat_map(move |i| (i + 1..4).map(move |j| Edge::between(v[i], v[j]))))
+        .collect();
+    edges.sort_unstable();
+    edges.dedup();
     edges
 }

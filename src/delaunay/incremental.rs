@@ -312,10 +312,9 @@ impl PeriodicDelaunay {
         }
         let mut pts = verts.clone();
         pts.extend(sv);
-        let mut local = CloudTriangulation::new(pts);
-        let (mut cav, mut bnd, mut links) = (Vec::new(), Vec::new(), FxHashMap::default());
+        let mut local = CloudTriangulation::new(pts, &fl);
         for p in 0..verts.len() as u32 {
-            if !local.insert(&fl, p, &mut cav, &mut bnd, &mut links) {
+            if !local.insert(&fl, p) {
                 return Err(Refused("local triangulation failed"));
             }
         }
