@@ -531,7 +531,11 @@ mod filter_tests {
                     // Integer lattice points scaled by the box: many exactly cospherical and
                     // coplanar sets, also between images.
                     let q = [(i % 3) as f64, ((i / 3) % 3) as f64, (i / 9) as f64];
-                    [q[0] * len[0] / 3.0, q[1] * len[1] / 3.0, q[2] * len[2] / 3.0]
+                    [
+                        q[0] * len[0] / 3.0,
+                        q[1] * len[1] / 3.0,
+                        q[2] * len[2] / 3.0,
+                    ]
                 } else {
                     [0, 1, 2].map(|k| rng.random_range(0.0..len[k]))
                 }

@@ -202,7 +202,10 @@ pub(crate) fn volume(f: &Frame, v: [Image; 4]) -> f64 {
 enum Round {
     /// Certified tetrahedra (robust orientation) and the adjacency read off the cloud where the
     /// neighbour is itself a translate of a certified tetrahedron (unset entries are `u32::MAX`).
-    Certified(Vec<[Image; 4]>, Vec<[(u32, Offset); 4]>),
+    /// The third part marks, per tetrahedron and face (bit k), the entries whose reverse is set too:
+    /// the neighbour is itself the representative of its class, so both sides are read off one face
+    /// of the cloud.
+    Certified(Vec<[Image; 4]>, Vec<[(u32, Offset); 4]>, Vec<u8>),
     Grow([f64; 3]),
 }
 
@@ -288,22 +291,34 @@ fn cloud_round(
             + 1.0);
     let mut need = [0.0f64; 3];
     let mut grow = false;
-    let mut seen: FxHashMap<[Image; 4], u32> = FxHashMap::default();
-    let mut out = Vec::new();
-    // For each cloud tetrahedron that is a translate of an extracted one: (class, translation).
-    let mut class = vec![(u32::MAX, [0i32; 3]); tri.verts.len()];
-    let mut rep: Vec<(u32, Offset)> = Vec::new();
+    // The circumspheres of the tetrahedra whose circumcentre may lie in the fundamental cell, and the
+    // largest error bound among them.
+    let mut cand: Vec<(u32, [f64; 3], f64, f64)> = Vec::with_capacity(tri.verts.len());
+    let mut max_err = 0.0f64;
     for t in 0..tri.verts.len() {
         if !tri.alive[t] {
             continue;
         }
         let v = tri.verts[t].map(|x| tri.points[x as usize]);
-        let has_super = v.iter().any(|x| x.0 as usize >= n);
         let (cc, r, err) = circumsphere(&fr, v);
-        if !(0..3).all(|k| cc[k] >= cell_lo[k] - err && cc[k] < cell_hi[k] + err) {
-            continue;
+        if (0..3).all(|k| cc[k] >= cell_lo[k] - err && cc[k] < cell_hi[k] + err) {
+            cand.push((t as u32, cc, r, err));
+            max_err = max_err.max(err);
         }
-        if has_super {
+    }
+    // A tetrahedron's translates can pass the test above only if its circumcentre lies within
+    // `err + 2 max_err` of the cell's boundary (a translate's true circumcentre is then more than
+    // `2 max_err` outside, its computed one more than `max_err`): only those go through the map that
+    // keeps one of each class. The others are classes of their own, and the faces between them and
+    // translates of other classes are paired by `complete_adjacency`.
+    let mut seen: FxHashMap<[Image; 4], u32> = FxHashMap::default();
+    let mut out = Vec::with_capacity(cand.len());
+    // For each cloud tetrahedron that is a translate of an extracted one: (class, translation).
+    let mut class = vec![(u32::MAX, [0i32; 3]); tri.verts.len()];
+    let mut rep: Vec<(u32, Offset)> = Vec::with_capacity(cand.len());
+    for &(t, cc, r, err) in &cand {
+        let v = tri.verts[t as usize].map(|x| tri.points[x as usize]);
+        if v.iter().any(|x| x.0 as usize >= n) {
             grow = true;
             continue;
         }
@@ -323,12 +338,17 @@ fn cloud_round(
         }
         let (nv, tr) = normalise(v);
         let next = out.len() as u32;
-        let c = *seen.entry(sorted(nv)).or_insert(next);
+        let band = err + 2.0 * max_err;
+        let c = if (0..3).any(|k| cc[k] - band <= cell_lo[k] || cc[k] + band >= cell_hi[k]) {
+            *seen.entry(sorted(nv)).or_insert(next)
+        } else {
+            next
+        };
         if c == next {
             out.push(nv);
-            rep.push((t as u32, tr));
+            rep.push((t, tr));
         }
-        class[t] = (c, tr);
+        class[t as usize] = (c, tr);
     }
     if grow {
         let mut m2 = [0, 1, 2].map(|k| m[k].max(1.1 * need[k] + 0.1 * spacing));
@@ -341,8 +361,12 @@ fn cloud_round(
     // is the true neighbour (the tetrahedron on the other side of a face is unique). Near the
     // cloud's edge a neighbour may be an artefact of the finite cloud; those faces are paired later.
     let mut adj = vec![[(u32::MAX, [0i32; 3]); 4]; out.len()];
+    let mut paired = vec![0u8; out.len()];
     for (c, &(t, tr)) in rep.iter().enumerate() {
         for k in 0..4 {
+            if paired[c] & (1 << k) != 0 {
+                continue;
+            }
             let u = tri.nbr[t as usize][k];
             if u == super::bowyer_watson::NONE {
                 continue;
@@ -355,22 +379,40 @@ fn cloud_round(
                 seen.get(&sorted(nv)).map(|&cu| (cu, tru))
             };
             if let Some((cu, tru)) = found {
-                adj[c][k] = (cu, [0, 1, 2].map(|d| tr[d] - tru[d]));
+                let sh = [0, 1, 2].map(|d| tr[d] - tru[d]);
+                adj[c][k] = (cu, sh);
+                if rep[cu as usize].0 == u {
+                    // The neighbour is its class's representative (same vertex order): the reverse
+                    // entry is the face of `u` towards `t`.
+                    let Some(m) = tri.nbr[u as usize].iter().position(|&x| x == t) else {
+                        return Err(DelaunayError::Failed {
+                            reason: format!("cloud adjacency of {t} and {u} is not symmetric"),
+                        });
+                    };
+                    adj[cu as usize][m] = (c as u32, sh.map(|x| -x));
+                    paired[c] |= 1 << k;
+                    paired[cu as usize] |= 1 << m;
+                }
             }
         }
     }
-    Ok(Round::Certified(out, adj))
+    Ok(Round::Certified(out, adj, paired))
 }
 
-/// Completes a partial adjacency: each known entry fills its reverse (and must agree with it), the
-/// faces still open are paired through a hash of their normalised vertices. Errors on a face that
-/// stays open or is claimed twice.
-fn complete_adjacency(tets: &[[Image; 4]], adj: &mut [[(u32, Offset); 4]]) -> Result<(), String> {
+/// Completes a partial adjacency: each known entry not marked `paired` (bit k of `paired[c]`: set
+/// with its reverse from one cloud face) fills its reverse (and must agree with it, and the two
+/// tetrahedra must share the face), the faces still open are paired through a hash of their
+/// normalised vertices. Errors on a face that stays open or is claimed twice.
+fn complete_adjacency(
+    tets: &[[Image; 4]],
+    adj: &mut [[(u32, Offset); 4]],
+    paired: &[u8],
+) -> Result<(), String> {
     const OPEN: u32 = u32::MAX;
     for c in 0..tets.len() {
         for k in 0..4 {
             let (cu, s) = adj[c][k];
-            if cu == OPEN {
+            if cu == OPEN || paired[c] & (1 << k) != 0 {
                 continue;
             }
             // Face of c opposite k, in cu's frame.
@@ -461,8 +503,8 @@ pub(crate) fn build(
                 }
                 m = m2;
             }
-            Round::Certified(tets, adj) => {
-                match finish(&f, n, zmin, gap, tets, adj, m, round) {
+            Round::Certified(tets, adj, paired) => {
+                match finish(&f, n, zmin, gap, tets, adj, &paired, m, round) {
                     // An open face: a periodic tetrahedron whose circumsphere leaves the cloud
                     // region is missing. Grow the margin and rebuild.
                     Err(DelaunayError::Failed { .. }) if round < MAX_ROUNDS => {
@@ -488,6 +530,7 @@ fn finish(
     gap: f64,
     tets: Vec<[Image; 4]>,
     mut adj: Vec<[(u32, Offset); 4]>,
+    paired: &[u8],
     margin: [f64; 3],
     rounds: usize,
 ) -> Result<PeriodicDelaunay, DelaunayError> {
@@ -526,7 +569,8 @@ fn finish(
         }
     }
     // Completeness, exactly: every face shared by exactly two certified tetrahedra.
-    complete_adjacency(&tets, &mut adj).map_err(|reason| DelaunayError::Failed { reason })?;
+    complete_adjacency(&tets, &mut adj, paired)
+        .map_err(|reason| DelaunayError::Failed { reason })?;
     // Output orientation: det[b-a, c-a, d-a] > 0, i.e. robust's orient3d < 0: swap two vertices.
     let adjacent: Vec<[(u32, Offset); 4]> =
         adj.into_iter().map(|a| [a[1], a[0], a[2], a[3]]).collect();
