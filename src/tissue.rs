@@ -322,7 +322,7 @@ impl Tissue {
     /// still within their growth time. When false the force evaluation skips the per-edge rules.
     pub fn has_special_rest_lengths(&self) -> bool {
         let grow = self.params.growth_time;
-        self.state.iter().any(|&s| s == CellState::Apoptotic)
+        self.state.contains(&CellState::Apoptotic)
             || self
                 .sister
                 .iter()

@@ -909,9 +909,9 @@ pub unsafe extern "C" fn epi_tissue_set_option(
         match name {
             "proliferation" => {
                 o.turnover.proliferation = match value {
-                    v if v == 0.0 => Proliferation::Off,
-                    v if v == 1.0 => Proliferation::All,
-                    v if v == 2.0 => Proliferation::ByRegion,
+                    0.0 => Proliferation::Off,
+                    1.0 => Proliferation::All,
+                    2.0 => Proliferation::ByRegion,
                     v => {
                         return Err(Error::invalid(format!(
                             "option `proliferation` = {v} must be 0, 1 or 2"

@@ -96,6 +96,8 @@ pub fn division_plane(points: &[Vec3]) -> (Vec3, Vec3) {
     let mut order = [0usize, 1, 2];
     order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
     let (l0, l1) = (eig.eigenvalues[order[0]], eig.eigenvalues[order[1]]);
+    // Negated comparisons on purpose: a NaN eigenvalue also takes the horizontal plane.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     if !(l1 > 0.0) || !(l0 < l1) {
         return horizontal;
     }

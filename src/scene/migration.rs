@@ -276,7 +276,7 @@ impl Tracker {
             let x = r[0];
             if sample {
                 let dz = r[2] - d.z_lo();
-                if dz < 0.0 || dz > 2.0 * Z_HALF {
+                if !(0.0..=2.0 * Z_HALF).contains(&dz) {
                     d.z_outside += 1;
                 } else {
                     let iz = bin_of(dz, Z_BIN, d.nz);
