@@ -31,11 +31,13 @@
 //! `a_j grad phi_j + b_j grad A_j` for the three vertices `j` of each triangle to its three corners.
 //! Orientation of the triangles does not matter (angles and areas are unsigned).
 //!
-//! **Two angles per triangle** are computed with `atan2`, the third as `theta_2 = pi - theta_0 - theta_1`
-//! (the angles of a plane triangle sum to `pi`). Its absolute error is a few `1e-16` (the rounding of `pi`
-//! and of the two angles), the same order as that of an `atan2` of its own, and it enters only the sums
-//! `phi_j`, which carry that absolute error anyway (see the rounding floor below); it saves a third of the
-//! `atan2` calls, the most expensive part of the bending force.
+//! **Two angles per triangle** are computed, the third as `theta_2 = pi - theta_0 - theta_1` (the angles
+//! of a plane triangle sum to `pi`). Its absolute error is a few `1e-16` (the rounding of `pi` and of the
+//! two angles), the same order as that of an angle of its own, and it enters only the sums `phi_j`, which
+//! carry that absolute error anyway (see the rounding floor below). The two are not the library `atan2`
+//! (about 24 ns each, the most expensive part of the bending force) but [`angle`]: one division and a
+//! polynomial, within `4.4e-16` of the exact angle (2.3 ulp at worst; the library's is 0.5 ulp), so that
+//! `phi_j` moves in its last bits only; the angles of a chunk of triangles are evaluated side by side.
 //!
 //! **Degenerate triangles** (`|u x v| = 0`, or a non-finite corner) have no normal and no angle gradient:
 //! every function here returns [`ForceError::DegenerateTriangle`] for them, found in the first pass before
@@ -165,6 +167,101 @@ impl BendingParams {
     }
 }
 
+/// `tan(pi/8)` (rounded): the half-width of the sectors of [`angle`].
+const TAN_PI_8: f64 = 0.41421356237309503;
+/// `pi/4 = PI_4_HI + PI_4_LO`; `PI_4_HI` ends in three zero bits, so `k PI_4_HI` is exact for `k <= 4`.
+const PI_4_HI: f64 = 0.7853981633974483;
+const PI_4_LO: f64 = 3.061616997868383e-17;
+/// `atan(t) = t + t^3 Q(t^2)` for `|t| <= 0.415`: `Q` interpolates `(atan(t) - t)/t^3` at 12 Chebyshev
+/// nodes in `t^2` (computed with mpmath at 60 digits). Relative error of `t + t^3 Q(t^2)` with these
+/// rounded coefficients, in exact arithmetic: below `3e-18` (measured on a grid of 4000 points).
+const ATAN_Q: [f64; 12] = [
+    -0.3333333333333333,
+    0.19999999999999796,
+    -0.14285714285657905,
+    0.11111111104968344,
+    -0.09090908744208105,
+    0.0769229610686024,
+    -0.06666420078310456,
+    0.058788738273250145,
+    -0.0523004870785545,
+    0.0454974674693753,
+    -0.03452316453178535,
+    0.016233329227285986,
+];
+
+/// The angle `atan2(y, x)` in `(0, pi)` for `y > 0` (a triangle's `|u x v|` and `u . v`), without the
+/// library `atan2` (the most expensive part of the bending force).
+///
+/// The plane is cut in five sectors of half-width `pi/8` around `k pi/4`, `k = 0..4`; in each, one
+/// division gives `t = tan(theta - k pi/4)` with `|t| <= tan(pi/8) (1 + 4 eps) < 0.415`:
+/// `y/x` (`k = 0, 4`), `-x/y` (`k = 2`), `(y - x)/(y + x)` (`k = 1`), `(x + y)/(x - y)` (`k = 3`). Then
+/// `theta = k PI_4_HI + (atan(t) + k PI_4_LO)` with the polynomial of [`ATAN_Q`].
+///
+/// **Error bound** against the exact `atan2(y, x)` of the given doubles (`u = 2^-53`): the rounding of
+/// `t` (at most `3u` relative) moves the angle by at most `|t| 3u/(1 + t^2) < 1.25u`; the polynomial adds
+/// below `3e-18` relative; its evaluation (`|t^3 Q| < 0.024`) about `0.12u`; the two final additions
+/// `0.25u + ulp(theta)/2`. In all at most `1.9u + ulp(theta)/2 < 4.4e-16` absolute, below `6e-16`
+/// relative for `theta >= pi/8` and `2.6u` relative below. Measured against mpmath on 2e5 angles
+/// (uniform, and within 1e-9 of the sector boundaries): at most 2.4e-16 absolute, 2.3 ulp (the library
+/// `atan2`: 0.51 ulp). The test `fast_angle_against_the_library_atan2` checks the bound against `atan2`.
+/// Exact where the library is on the angles of integer triangles: `pi/4` for `x = y`, `pi/2` for `x = 0`.
+#[inline(always)]
+fn angle(y: f64, x: f64) -> f64 {
+    // Selects, not branches: the angles of a chunk are evaluated side by side (see
+    // `angle_sums_and_areas`), and the sector of each is data.
+    let a = x.abs();
+    let (c1, c2, c3) = (y <= TAN_PI_8 * a, a <= TAN_PI_8 * y, x > 0.0);
+    let num = if c1 {
+        y
+    } else if c2 {
+        -x
+    } else if c3 {
+        y - x
+    } else {
+        x + y
+    };
+    let den = if c1 {
+        x
+    } else if c2 {
+        y
+    } else if c3 {
+        y + x
+    } else {
+        x - y
+    };
+    let k = if c1 {
+        if x < 0.0 {
+            4.0
+        } else {
+            0.0
+        }
+    } else if c2 {
+        2.0
+    } else if c3 {
+        1.0
+    } else {
+        3.0
+    };
+    let t = num / den;
+    // Q(s) by Estrin's scheme (a dependency chain of 4 multiply-adds instead of 11).
+    let s = t * t;
+    let (s2, c) = (s * s, &ATAN_Q);
+    let s4 = s2 * s2;
+    let s8 = s4 * s4;
+    let e = [
+        c[0] + c[1] * s,
+        c[2] + c[3] * s,
+        c[4] + c[5] * s,
+        c[6] + c[7] * s,
+        c[8] + c[9] * s,
+        c[10] + c[11] * s,
+    ];
+    let f = [e[0] + e[1] * s2, e[2] + e[3] * s2, e[4] + e[5] * s2];
+    let q = (f[0] + f[1] * s4) + f[2] * s8;
+    k * PI_4_HI + ((t + t * (s * q)) + k * PI_4_LO)
+}
+
 /// The three corners of triangle `t`, as images in one frame.
 #[inline]
 fn corners(r: &[Vec3], bx: &PeriodicBox, t: &PeriodicTriangle) -> [Vec3; 3] {
@@ -206,26 +303,40 @@ pub fn angle_sums_and_areas(
     check_triangles(n, tris)?;
     phi.fill(0.0);
     area.fill(0.0);
-    for (ti, t) in tris.iter().enumerate() {
-        let [p0, p1, p2] = corners(r, bx, t);
-        let d0 = sub(p1, p0);
-        let d1 = sub(p2, p1);
-        let d2 = sub(p0, p2);
-        let c = cross(d0, sub(p2, p0));
-        let c2 = dot(c, c);
-        if !(c2 > 0.0 && c2.is_finite()) {
-            return Err(ForceError::DegenerateTriangle { triangle: ti });
+    // Per chunk of triangles: the geometry, then the angles side by side (their divisions and
+    // polynomials are independent), then the sums in the triangles' order.
+    const CHUNK: usize = 16;
+    let (mut y, mut x) = ([1.0; CHUNK], [[1.0; 2]; CHUNK]);
+    let mut theta = [[0.0; 2]; CHUNK];
+    for (c0, chunk) in tris.chunks(CHUNK).enumerate() {
+        for (q, t) in chunk.iter().enumerate() {
+            let [p0, p1, p2] = corners(r, bx, t);
+            let d0 = sub(p1, p0);
+            let d1 = sub(p2, p1);
+            let d2 = sub(p0, p2);
+            let c = cross(d0, sub(p2, p0));
+            let c2 = dot(c, c);
+            if !(c2 > 0.0 && c2.is_finite()) {
+                return Err(ForceError::DegenerateTriangle {
+                    triangle: c0 * CHUNK + q,
+                });
+            }
+            // theta_k = atan2(|u x v|, u . v) with u, v the two edges leaving corner k.
+            y[q] = c2.sqrt();
+            x[q] = [-dot(d0, d2), -dot(d1, d0)];
         }
-        let twice_area = c2.sqrt();
-        // theta_k = atan2(|u x v|, u . v) with u, v the two edges leaving corner k; the third angle from
-        // the angle sum pi (see the module doc for its accuracy).
-        let theta0 = twice_area.atan2(-dot(d0, d2));
-        let theta1 = twice_area.atan2(-dot(d1, d0));
-        let theta = [theta0, theta1, PI - theta0 - theta1];
-        let third = twice_area / 6.0;
-        for (&v, th) in t.v.iter().zip(theta) {
-            phi[v as usize] += th;
-            area[v as usize] += third;
+        for q in 0..CHUNK {
+            theta[q] = [angle(y[q], x[q][0]), angle(y[q], x[q][1])];
+        }
+        for (q, t) in chunk.iter().enumerate() {
+            // The third angle from the angle sum pi (see the module doc for its accuracy).
+            let [theta0, theta1] = theta[q];
+            let th = [theta0, theta1, PI - theta0 - theta1];
+            let third = y[q] / 6.0;
+            for (&v, th) in t.v.iter().zip(th) {
+                phi[v as usize] += th;
+                area[v as usize] += third;
+            }
         }
     }
     Ok(())
@@ -454,6 +565,60 @@ mod tests {
         s.tris
             .iter()
             .any(|t| t.shift.iter().any(|&sh| sh != [0, 0]))
+    }
+
+    /// The next double above `x > 0` minus `x`.
+    fn ulp(x: f64) -> f64 {
+        f64::from_bits(x.to_bits() + 1) - x
+    }
+
+    #[test]
+    fn fast_angle_against_the_library_atan2() {
+        // `angle` is within 4.4e-16 of the exact angle (its doc), the library within one ulp: so they
+        // differ by at most 4.4e-16 + ulp. Angles uniform in (0, pi), lengths over ten orders of magnitude,
+        // angles within 1e-9 of the sector boundaries (odd multiples of pi/8), tiny angles.
+        let mut rng = ChaCha8Rng::seed_from_u64(41);
+        let (mut worst_ulp, mut worst_rel) = (0.0f64, 0.0f64);
+        for n in 0..400_000 {
+            let th = match n % 4 {
+                0 => {
+                    (2 * rng.random_range(0..4) + 1) as f64 * PI / 8.0
+                        + rng.random_range(-1e-9..1e-9)
+                }
+                1 => rng.random_range(-30.0f64..0.0).exp(),
+                2 => PI - rng.random_range(-30.0f64..0.0).exp(),
+                _ => rng.random_range(0.0..PI),
+            };
+            let len = rng.random_range(-11.5f64..11.5).exp();
+            let (y, x) = (len * th.sin(), len * th.cos());
+            if !(y > 0.0) {
+                continue;
+            }
+            let (a, b) = (angle(y, x), y.atan2(x));
+            let err = (a - b).abs();
+            assert!(
+                err <= 4.4e-16 + ulp(b),
+                "angle({y:e}, {x:e}) = {a:e}, atan2 {b:e}"
+            );
+            worst_ulp = worst_ulp.max(err / ulp(b));
+            worst_rel = worst_rel.max(err / b);
+        }
+        println!("angle against atan2: at most {worst_ulp:.2} ulp, {worst_rel:.2e} relative");
+        assert!(worst_rel < 1e-15);
+        // Exactly the library's value on the angles of integer triangles, and at the extremes.
+        for (y, x) in [
+            (1.0, 1.0),
+            (1.0, 0.0),
+            (1.0, -1.0),
+            (2.0, 2.0),
+            (3.0, -3.0),
+            (1.0, 1e300),
+        ] {
+            assert_eq!(angle(y, x), f64::atan2(y, x), "({y}, {x})");
+        }
+        assert_eq!(angle(1.0, -1e300), PI);
+        assert_eq!(angle(1.0, f64::INFINITY), 0.0);
+        assert!(angle(1.0, f64::NAN).is_nan());
     }
 
     #[test]
