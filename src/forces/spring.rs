@@ -223,8 +223,10 @@ pub fn spring_energy<K: KindCode>(
         let Some((_, len)) = edge_vector(r, bx, edge, e, params.cutoff)? else {
             continue;
         };
+        // `0.5 * (k p) * ...`, as `spring_forces` and the plan sum it: the same bits.
+        let kp = params.k * params.adhesion(ki, kj);
         let stretch = len - rest[e];
-        energy += 0.5 * params.k * params.adhesion(ki, kj) * stretch * stretch;
+        energy += 0.5 * kp * stretch * stretch;
     }
     Ok(energy)
 }
@@ -279,6 +281,11 @@ mod tests {
             let (f, u) = forces(&s, &rest, &p);
             let e = |x: &[Vec3]| spring_energy(x, &s.bx, &s.kinds, &s.edges, &rest, &p).unwrap();
             assert!((u - e(&s.r)).abs() <= 1e-12 * u);
+            assert_eq!(
+                u.to_bits(),
+                e(&s.r).to_bits(),
+                "energy and forces sum the same terms"
+            );
             let cells: Vec<usize> = (0..s.r.len()).filter(|&i| s.kinds[i] != 0).collect();
             let fd = fd_forces(&s.r, &cells, H, e);
             let err = rel_error(&fd, &f);
