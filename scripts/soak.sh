@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Soak (issue 9; not part of scripts/test.sh): the renewing tissue's base variant (scenes/soak.toml) for
+# Soak (issue 9; not part of scripts/test.sh): the renewing tissue, pinned (scenes/soak.toml), for
 # HOURS of model time (default 1000 h = 10^6 steps) with a checkpoint every HOURS/10, in the release
 # build. It samples the process's resident set (VmRSS, VmHWM) every few seconds, and at the end checks
 # that every value of the time series is finite, that the epithelial cell count stayed steady (the mean
