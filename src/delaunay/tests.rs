@@ -1351,3 +1351,55 @@ fn reinsert_at_a_removed_index_equals_a_fresh_build() {
         t.validate(&cur).unwrap();
     }
 }
+
+#[test]
+fn coplanar_layers_are_repaired_by_4_4_flips_not_rebuilt() {
+    // Points in three exactly planar layers (as the pinned epithelium of the fixed-geometry scenes),
+    // moving within their planes: the flips needed there meet four coplanar points (the segment between
+    // two apexes crosses an edge of the shared face exactly), which only a 4-4 flip resolves. Every step
+    // must be repaired in place, and the result must be exactly Delaunay and the fresh build's. (Without
+    // the 4-4 flip only 27 of these 200 steps were repaired, the others rebuilt. With moves of 0.02 per
+    // step, 3 of 200 still rebuild: a tetrahedron inverts where the in-plane edge to flip has more than
+    // four tetrahedra.)
+    let mut rng = ChaCha8Rng::seed_from_u64(44);
+    let b = PeriodicBox::new(6.0, 6.0);
+    let layer = [0.0, 0.75, 1.5];
+    let mut pts: Vec<Vec3> = (0..3 * 36)
+        .map(|i| {
+            [
+                rng.random_range(0.0..6.0),
+                rng.random_range(0.0..6.0),
+                layer[i % 3],
+            ]
+        })
+        .collect();
+    let mut t = PeriodicDelaunay::build(&pts, b).unwrap();
+    let (mut repaired, mut rebuilt) = (0, Vec::new());
+    for step in 0..200 {
+        let new: Vec<Vec3> = pts
+            .iter()
+            .map(|p| {
+                b.wrap([
+                    p[0] + rng.random_range(-0.01..0.01),
+                    p[1] + rng.random_range(-0.01..0.01),
+                    p[2],
+                ])
+                .0
+            })
+            .collect();
+        match t.update(&new).unwrap() {
+            UpdateOutcome::Kept => {}
+            UpdateOutcome::Repaired { .. } => repaired += 1,
+            UpdateOutcome::Rebuilt(r) => rebuilt.push((step, r)),
+        }
+        t.validate(&new)
+            .unwrap_or_else(|e| panic!("step {step}: {e}"));
+        let gap = t.lz() - 1.5;
+        let (fresh, lz) = fresh_edges(&new, b, gap);
+        assert!((lz - t.lz()).abs() < 1e-9);
+        assert_eq!(fresh, t.edges(), "step {step}");
+        pts = new;
+    }
+    assert!(repaired > 50, "{repaired} repaired");
+    assert!(rebuilt.is_empty(), "rebuilt at {rebuilt:?}");
+}

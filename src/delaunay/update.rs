@@ -325,6 +325,11 @@ fn shifted(v: [Image; 4], s: Offset) -> [Image; 4] {
 }
 
 #[inline]
+fn plus_image(p: Image, s: Offset) -> Image {
+    (p.0, plus(p.1, s))
+}
+
+#[inline]
 fn minus(p: Image, s: Offset) -> Image {
     (p.0, [p.1[0] - s[0], p.1[1] - s[1], p.1[2] - s[2]])
 }
@@ -506,6 +511,12 @@ impl Mesh<'_> {
             }
             return Some(slots.to_vec());
         }
+        // 4-4: d, e and two face vertices exactly coplanar (the segment d-e meets their edge), the
+        // other two sides positive.
+        let zero: Vec<usize> = (0..3).filter(|&i| o[i] == 0).collect();
+        if zero.len() == 1 && o.iter().filter(|&&x| x > 0).count() == 2 {
+            return self.flip44(t, k, ms[zero[0]]);
+        }
         // 3-2: e is beyond exactly one side face of t (opposite m0); the edge of the other two face
         // vertices has exactly three tetrahedra, t, u and v, when v holds e.
         let neg: Vec<usize> = (0..3).filter(|&i| o[i] < 0).collect();
@@ -574,6 +585,117 @@ impl Mesh<'_> {
         }
         self.alive[v as usize] = false;
         self.free.push(v);
+        Some(slots.to_vec())
+    }
+
+    /// The 4-4 flip removing face `k` of `t = (a, b, c, d)` (`d = t[k]`, `c = t[m0]`) towards
+    /// `u = (a, b, c, e)` when `d`, `e`, `a`, `b` are exactly coplanar: the edge `a-b` has exactly four
+    /// tetrahedra, `t`, `u`, `v = (a, b, d, f)` across `t`'s face opposite `c` and `w = (a, b, e, f)`
+    /// across `u`'s, and they become `(c, d, e, a)`, `(c, d, e, b)`, `(f, d, e, a)`, `(f, d, e, b)`: the
+    /// edge `d-e` replaces `a-b` (the 2-2 flip of the planar quadrilateral `a d b e`, on both of its
+    /// sides). `None` (nothing changed) unless the configuration is exactly that, every new tetrahedron
+    /// is positively oriented and no outer neighbour is one of the four.
+    fn flip44(&mut self, t: u32, k: usize, m0: usize) -> Option<Vec<u32>> {
+        let (u, s, ku, e) = self.across(t, k)?;
+        let tt = self.tets[t as usize];
+        let ab: Vec<usize> = (0..4).filter(|&m| m != k && m != m0).collect();
+        let (a, b, c, d) = (tt[ab[0]], tt[ab[1]], tt[m0], tt[k]);
+        let uu = self.tets[u as usize];
+        // v across t's face (a, b, d), with its fourth vertex f.
+        let (v, sv) = self.adj[t as usize][m0];
+        if v == t || v == u || v as usize >= self.tets.len() {
+            return None;
+        }
+        let vv = shifted(self.tets[v as usize], sv);
+        let rest: Vec<Image> = vv
+            .iter()
+            .copied()
+            .filter(|x| *x != a && *x != b && *x != d)
+            .collect();
+        if rest.len() != 1 {
+            return None;
+        }
+        let f = rest[0];
+        // w across u's face (a, b, e), which must be (a, b, e, f).
+        let jc = uu.iter().position(|&y| y == minus(c, s))?;
+        if jc == ku {
+            return None;
+        }
+        let (w, sw0) = self.adj[u as usize][jc];
+        let sw = plus(sw0, s);
+        if [t, u, v].contains(&w) || w as usize >= self.tets.len() {
+            return None;
+        }
+        let ww = shifted(self.tets[w as usize], sw);
+        if ![a, b, e, f].iter().all(|x| ww.contains(x)) {
+            return None;
+        }
+        // The eight outer faces: each old tetrahedron's faces opposite a and opposite b.
+        let olds = [(t, [0, 0, 0]), (u, s), (v, sv), (w, sw)];
+        let mut outer: Vec<([Image; 3], (u32, Offset))> = Vec::with_capacity(8);
+        for &(x, sx) in &olds {
+            let orig = self.tets[x as usize];
+            let adj = self.adj[x as usize];
+            for y in [a, b] {
+                let j = orig.iter().position(|&q| q == minus(y, sx))?;
+                let (nb, sigma) = adj[j];
+                if [t, u, v, w].contains(&nb) {
+                    return None;
+                }
+                let mut face = [(0u32, [0i32; 3]); 3];
+                let mut c3 = 0;
+                for (m, &q) in orig.iter().enumerate() {
+                    if m != j {
+                        face[c3] = plus_image(q, sx);
+                        c3 += 1;
+                    }
+                }
+                outer.push((face, (nb, plus(sigma, sx))));
+            }
+        }
+        let mut new = [[c, d, e, a], [c, d, e, b], [f, d, e, a], [f, d, e, b]];
+        for x in new.iter_mut() {
+            match self.orient(*x) {
+                o if o > 0 => {}
+                o if o < 0 => x.swap(0, 1),
+                _ => return None,
+            }
+        }
+        let slots = [t, u, v, w];
+        for &sl in &slots {
+            self.save(sl);
+        }
+        let mut backs: Vec<(u32, Offset, [Image; 3], u32)> = Vec::with_capacity(8);
+        for (i, x) in new.iter().enumerate() {
+            let mut adj = [(u32::MAX, [0i32; 3]); 4];
+            for j in 0..4 {
+                let mut face = [(0u32, [0i32; 3]); 3];
+                let mut c3 = 0;
+                for (m, &q) in x.iter().enumerate() {
+                    if m != j {
+                        face[c3] = q;
+                        c3 += 1;
+                    }
+                }
+                let inner = (0..4).find(|&i2| i2 != i && face.iter().all(|q| new[i2].contains(q)));
+                adj[j] = match inner {
+                    Some(i2) => (slots[i2], [0, 0, 0]),
+                    None => {
+                        let (_, (nb, sigma)) = *outer
+                            .iter()
+                            .find(|(g, _)| face.iter().all(|q| g.contains(q)))?;
+                        backs.push((nb, sigma, face, slots[i]));
+                        (nb, sigma)
+                    }
+                };
+            }
+            self.tets[slots[i] as usize] = *x;
+            self.alive[slots[i] as usize] = true;
+            self.adj[slots[i] as usize] = adj;
+        }
+        for (nb, sigma, face, slot) in backs {
+            self.set_back(nb, sigma, face, slot);
+        }
         Some(slots.to_vec())
     }
 
