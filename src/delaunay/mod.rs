@@ -22,7 +22,8 @@
 //! certified exactly: every face must be shared by exactly two extracted tetrahedra.
 //!
 //! Maintenance (`update.rs`): `update` renames offsets for nodes that wrapped, checks every face's
-//! local Delaunay condition exactly, repairs by 2-3 / 3-2 flips, and rebuilds when a tetrahedron
+//! local Delaunay condition exactly, repairs by 2-3 / 3-2 flips (4-4 where two apexes and an edge of
+//! the face are exactly coplanar), and rebuilds when a tetrahedron
 //! inverted or a face cannot be flipped. `insert` / `remove` rebuild. `validate` (`validate.rs`)
 //! re-checks everything exactly, for tests.
 //!

@@ -34,7 +34,7 @@ impl PeriodicDelaunay {
     /// `seeds` is locally Delaunay at these points. Then, on success, every face is locally Delaunay
     /// (the flips' new faces are re-verified exactly), so the triangulation is the Delaunay
     /// triangulation of the points. `positions()` becomes the points in the triangulation's frame
-    /// (rounded: `base[v] - ws[v] . L`). On failure (a face that needs a 4-4 flip or that no flip can
+    /// (rounded: `base[v] - ws[v] . L`). On failure (a face that no 2-3, 3-2 or 4-4 flip can
     /// remove, a flip that would touch one tetrahedron twice) nothing changes.
     pub fn repair_mapped(
         &mut self,
