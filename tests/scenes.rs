@@ -336,3 +336,51 @@ fn migration_measurements_resume_bit_for_bit() {
     let _ = std::fs::remove_dir_all(&a);
     let _ = std::fs::remove_dir_all(&b);
 }
+
+#[test]
+fn command_line_variant_selects_the_variants_that_run() {
+    let exe = env!("CARGO_BIN_EXE_epithelium");
+    let scene = root().join("scenes/migration.toml");
+    let out = scratch("cli-variant");
+    let o = Command::new(exe)
+        .args([
+            "run",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args([
+            "--variant",
+            "fixed",
+            "--duration",
+            "0.02",
+            "--threads",
+            "1",
+            "--no-frames",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("fixed/r0.csv").exists());
+    assert!(!out.join("deformable").exists(), "the other variant ran");
+    // An unknown name is refused before anything is written, naming the scene's variants.
+    let out2 = scratch("cli-variant-bad");
+    std::fs::remove_dir_all(&out2).unwrap();
+    let o = Command::new(exe)
+        .args([
+            "run",
+            scene.to_str().unwrap(),
+            "--out",
+            out2.to_str().unwrap(),
+        ])
+        .args(["--variant", "fixd"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("`--variant` = `fixd`") && err.contains("\"deformable\", \"fixed\""),
+        "{err}"
+    );
+    assert!(!out2.exists(), "a refused run created its output folder");
+}

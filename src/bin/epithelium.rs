@@ -2,7 +2,7 @@
 //!
 //! ```text
 //! epithelium run SCENE.toml --out DIR [--realisations N] [--seed S] [--duration H] [--threads T] [--no-frames]
-//!                [--checkpoint-every H] [--resume]
+//!                [--checkpoint-every H] [--resume] [--variant NAME]...
 //! epithelium lattice --size NX,NY,NZ,NG [--perturb A] [--seed S] --out FILE.vtu
 //! epithelium calibrate --out DIR
 //! ```
@@ -18,7 +18,7 @@ use epithelium::{new_lattice, LatticeSize, Params};
 
 const USAGE: &str = "usage:
   epithelium run SCENE.toml --out DIR [--realisations N] [--seed S] [--duration H] [--threads T] [--no-frames]
-                 [--checkpoint-every H] [--resume]
+                 [--checkpoint-every H] [--resume] [--variant NAME]...   (--variant: run only these variants)
   epithelium lattice --size NX,NY,NZ,NG [--perturb A] [--seed S] --out FILE.vtu
   epithelium calibrate --out DIR";
 
@@ -142,11 +142,29 @@ fn cmd_run(args: &[String]) -> Result<String, String> {
         "--duration",
         "--threads",
         "--checkpoint-every",
+        "--variant",
     ])?;
     let [scene_path] = f.positional.as_slice() else {
         return Err(format!("`run` takes one scene file\n{USAGE}"));
     };
-    let scene = Scene::load(std::path::Path::new(scene_path)).map_err(|e| e.to_string())?;
+    let mut scene = Scene::load(std::path::Path::new(scene_path)).map_err(|e| e.to_string())?;
+    // `--variant NAME` (repeatable): only the named variants run, in the scene's order.
+    let wanted: Vec<&str> = f
+        .pairs
+        .iter()
+        .filter(|(k, _)| k == "--variant")
+        .map(|(_, v)| v.as_str())
+        .collect();
+    if !wanted.is_empty() {
+        let names: Vec<&str> = scene.variants.iter().map(|v| v.name.as_str()).collect();
+        if let Some(w) = wanted.iter().find(|w| !names.contains(w)) {
+            return Err(format!(
+                "`--variant` = `{w}`: scene `{}` ({scene_path}) has the variants {names:?}",
+                scene.name
+            ));
+        }
+        scene.variants.retain(|v| wanted.contains(&v.name.as_str()));
+    }
     let out = PathBuf::from(
         f.get("--out")
             .ok_or_else(|| format!("`--out` is required\n{USAGE}"))?,
