@@ -661,14 +661,12 @@ impl Mesh<'_> {
                 _ => return None,
             }
         }
+        // Every new adjacency first (nothing changes until all are found), then the writes.
         let slots = [t, u, v, w];
-        for &sl in &slots {
-            self.save(sl);
-        }
+        let mut adjs = [[(u32::MAX, [0i32; 3]); 4]; 4];
         let mut backs: Vec<(u32, Offset, [Image; 3], u32)> = Vec::with_capacity(8);
         for (i, x) in new.iter().enumerate() {
-            let mut adj = [(u32::MAX, [0i32; 3]); 4];
-            for j in 0..4 {
+            for (j, entry) in adjs[i].iter_mut().enumerate() {
                 let mut face = [(0u32, [0i32; 3]); 3];
                 let mut c3 = 0;
                 for (m, &q) in x.iter().enumerate() {
@@ -678,7 +676,7 @@ impl Mesh<'_> {
                     }
                 }
                 let inner = (0..4).find(|&i2| i2 != i && face.iter().all(|q| new[i2].contains(q)));
-                adj[j] = match inner {
+                *entry = match inner {
                     Some(i2) => (slots[i2], [0, 0, 0]),
                     None => {
                         let (_, (nb, sigma)) = *outer
@@ -689,9 +687,14 @@ impl Mesh<'_> {
                     }
                 };
             }
+        }
+        for &sl in &slots {
+            self.save(sl);
+        }
+        for (i, x) in new.iter().enumerate() {
             self.tets[slots[i] as usize] = *x;
             self.alive[slots[i] as usize] = true;
-            self.adj[slots[i] as usize] = adj;
+            self.adj[slots[i] as usize] = adjs[i];
         }
         for (nb, sigma, face, slot) in backs {
             self.set_back(nb, sigma, face, slot);

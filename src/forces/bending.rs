@@ -170,7 +170,7 @@ impl BendingParams {
 /// `tan(pi/8)` (rounded): the half-width of the sectors of [`angle`].
 const TAN_PI_8: f64 = 0.41421356237309503;
 /// `pi/4 = PI_4_HI + PI_4_LO`; `PI_4_HI` ends in three zero bits, so `k PI_4_HI` is exact for `k <= 4`.
-const PI_4_HI: f64 = 0.7853981633974483;
+const PI_4_HI: f64 = std::f64::consts::FRAC_PI_4;
 const PI_4_LO: f64 = 3.061616997868383e-17;
 /// `atan(t) = t + t^3 Q(t^2)` for `|t| <= 0.415`: `Q` interpolates `(atan(t) - t)/t^3` at 12 Chebyshev
 /// nodes in `t^2` (computed with mpmath at 60 digits). Relative error of `t + t^3 Q(t^2)` with these
