@@ -5,6 +5,8 @@
 #
 #   bash scripts/fuzz.sh [SECONDS] [TARGET...]     # targets: tissue_new set_positions params_set
 #                                                  #          call_sequence scene_parse (default: all)
+#   FUZZ_TIMEOUT=60 bash scripts/fuzz.sh ...       # libFuzzer's per-input limit in s (default 20); slow
+#                                                  # inputs found past it are kept in fuzz/findings/
 #
 # The working corpus grows in fuzz/corpus-full/<target>/ (seeded from fuzz/corpus/, not committed);
 # crashes land in fuzz/artifacts/<target>/ (reproduce: cargo +nightly fuzz run TARGET FILE, then copy the
@@ -27,7 +29,7 @@ for t in "${targets[@]}"; do
   echo "scripts/fuzz.sh: $t for $secs s"
   set +e
   CARGO_BUILD_JOBS=1 nice -n 10 cargo +nightly fuzz run "$t" "corpus-full/$t" -- \
-    -max_total_time="$secs" -max_len=2048 -timeout=20 -rss_limit_mb=2048 -print_final_stats=1 \
+    -max_total_time="$secs" -max_len=2048 -timeout="${FUZZ_TIMEOUT:-20}" -rss_limit_mb=2048 -print_final_stats=1 \
     > "target/fuzz-$t.log" 2>&1
   rc=$?
   set -e

@@ -24,7 +24,8 @@
 //! Maintenance (`update.rs`): `update` renames offsets for nodes that wrapped, checks every face's
 //! local Delaunay condition exactly, repairs by 2-3 / 3-2 flips (4-4 where two apexes and an edge of
 //! the face are exactly coplanar), and rebuilds when a tetrahedron
-//! inverted or a face cannot be flipped. `insert` / `remove` rebuild. `validate` (`validate.rs`)
+//! inverted or a face cannot be flipped. `insert` / `remove` rebuild; `insert_node` / `remove_node`
+//! (`incremental.rs`, what the connectivity uses for divisions and deaths) change the star locally. `validate` (`validate.rs`)
 //! re-checks everything exactly, for tests.
 //!
 //! Files: `expansion.rs` (Shewchuk's exact arithmetic), `predicates.rs` (exact periodic orient3d /
