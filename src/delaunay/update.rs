@@ -24,7 +24,7 @@
 
 use super::build::{edge_list, normalise, volume, volume_matches};
 use super::predicates::{Frame, Image};
-use super::{DelaunayError, Edge, Offset, Options, PeriodicDelaunay};
+use super::{DelaunayError, Edge, Offset, Options, PeriodicDelaunay, FACE};
 use crate::geometry::Vec3;
 
 /// Depth and total number of the midpoint subdivisions of one `update` (see `advance`).
@@ -642,14 +642,7 @@ impl Mesh<'_> {
                 if [t, u, v, w].contains(&nb) {
                     return None;
                 }
-                let mut face = [(0u32, [0i32; 3]); 3];
-                let mut c3 = 0;
-                for (m, &q) in orig.iter().enumerate() {
-                    if m != j {
-                        face[c3] = plus_image(q, sx);
-                        c3 += 1;
-                    }
-                }
+                let face = FACE[j].map(|m| plus_image(orig[m], sx));
                 outer.push((face, (nb, plus(sigma, sx))));
             }
         }
@@ -667,14 +660,7 @@ impl Mesh<'_> {
         let mut backs: Vec<(u32, Offset, [Image; 3], u32)> = Vec::with_capacity(8);
         for (i, x) in new.iter().enumerate() {
             for (j, entry) in adjs[i].iter_mut().enumerate() {
-                let mut face = [(0u32, [0i32; 3]); 3];
-                let mut c3 = 0;
-                for (m, &q) in x.iter().enumerate() {
-                    if m != j {
-                        face[c3] = q;
-                        c3 += 1;
-                    }
-                }
+                let face = FACE[j].map(|m| x[m]);
                 let inner = (0..4).find(|&i2| i2 != i && face.iter().all(|q| new[i2].contains(q)));
                 *entry = match inner {
                     Some(i2) => (slots[i2], [0, 0, 0]),
