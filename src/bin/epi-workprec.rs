@@ -12,6 +12,10 @@
 //! orders of the fixed-step methods, and the fastest method reaching 1e-3 and 1e-5 (max position error).
 //! `--quick`: 0.1 h and fewer points (a smoke run). `--beta`, `--alpha`, `--delta` change the bending
 //! parameters (`--beta 0`: springs only; `--delta D`: the smoothed bending potential).
+//! `--reference METHOD:DT` replaces the reference (a fixed-step method and its `dt`; every method is
+//! first order on this model, so forward Euler at a tiny `dt` is the cheapest fine reference), and
+//! `--fine` adds finer runs of every method, down to where the 1e-5 targets are reached:
+//! `--fine --reference euler:1e-7` is the run of the README's 1e-5 rows (about an hour of one core).
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -24,8 +28,8 @@ use epithelium::io::vtk::write_atomic;
 use epithelium::scene::run::sample;
 use epithelium::{new_lattice, LatticeSize, Model, Params, Vec3};
 
-const USAGE: &str =
-    "usage: epi-workprec [--quick] [--duration H] [--out DIR] [--beta B] [--alpha A] [--delta D]";
+const USAGE: &str = "usage: epi-workprec [--quick] [--fine] [--duration H] [--out DIR] [--beta B] \
+                     [--alpha A] [--delta D] [--reference METHOD:DT]";
 
 /// The paper's step.
 const DT_PAPER: f64 = 0.001;
@@ -144,6 +148,8 @@ fn main() -> ExitCode {
 
 fn real_main() -> Result<(), String> {
     let mut quick = false;
+    let mut fine = false;
+    let mut reference_run = (Method::Rk4, DT_PAPER / 64.0);
     let mut law = (4.0, 1.01, 0.0);
     let mut duration = None;
     let mut out = PathBuf::from("out/workprec");
@@ -151,6 +157,25 @@ fn real_main() -> Result<(), String> {
     while let Some(a) = args.next() {
         match a.as_str() {
             "--quick" => quick = true,
+            "--fine" => fine = true,
+            "--reference" => {
+                let v = args
+                    .next()
+                    .ok_or(format!("--reference needs METHOD:DT\n{USAGE}"))?;
+                let (name, dt) = v
+                    .split_once(':')
+                    .ok_or(format!("--reference `{v}`: expected METHOD:DT\n{USAGE}"))?;
+                let dt: f64 = dt
+                    .parse()
+                    .map_err(|_| format!("--reference `{v}`: `{dt}` is not a number\n{USAGE}"))?;
+                if !(dt.is_finite() && dt > 0.0) {
+                    return Err(format!("--reference `{v}`: dt must be > 0\n{USAGE}"));
+                }
+                let method = Method::parse(name, 0.0).map_err(|e| {
+                    format!("--reference `{v}`: {e} (a fixed-step method: euler, heun, rk4)")
+                })?;
+                reference_run = (method, dt);
+            }
             "--duration" => {
                 let v: f64 = args
                     .next()
@@ -195,18 +220,20 @@ fn real_main() -> Result<(), String> {
     );
     std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
     let t0 = Instant::now();
-    let ref_dt = DT_PAPER / 64.0;
-    let (reference, ref_wall) = run(ref_dt, Method::Rk4, duration)?;
-    // The reference's own error, estimated against RK4 at twice its step.
-    let (coarser, _) = run(2.0 * ref_dt, Method::Rk4, duration)?;
+    let (ref_method, ref_dt) = reference_run;
+    let ref_name = ref_method.name();
+    let (reference, ref_wall) = run(ref_dt, ref_method, duration)?;
+    // The reference's own error, estimated against the same method at twice its step (every method
+    // is first order on this model, so this is the size of the reference's own error).
+    let (coarser, _) = run(2.0 * ref_dt, ref_method, duration)?;
     let (ref_max, ref_rms) = position_error(&coarser, &reference);
     let ref_g = (coarser.mean_abs_g - reference.mean_abs_g).abs();
     println!(
-        "reference: rk4 at dt = {ref_dt:.4e} h ({} force evaluations, {ref_wall:.1} s), mean |G| = {:.6e}",
+        "reference: {ref_name} at dt = {ref_dt:.4e} h ({} force evaluations, {ref_wall:.1} s), mean |G| = {:.6e}",
         reference.force_evals, reference.mean_abs_g
     );
     println!(
-        "reference's own error, |rk4(dt_ref) - rk4(2 dt_ref)|: max {ref_max:.2e} CD, RMS {ref_rms:.2e} CD, \
+        "reference's own error, |{ref_name}(dt_ref) - {ref_name}(2 dt_ref)|: max {ref_max:.2e} CD, RMS {ref_rms:.2e} CD, \
          mean |G| {ref_g:.2e} (errors below these are not resolved)"
     );
 
@@ -230,6 +257,34 @@ fn real_main() -> Result<(), String> {
             ("bs32", fixed(&[1e-2, 1e-3, 1e-4, 3e-5, 1e-5])),
             ("capped_euler", fixed(&[3e-3, 1e-3, 3e-4, 1e-4])),
         ]
+    };
+    // `--fine`: halvings of the fixed steps down to 0.001/1024 (Euler, Heun; RK4, four evaluations a
+    // step for the same first order, to 0.001/256) and tighter tolerances, for the 1e-5 targets.
+    let plans: Vec<(&'static str, Vec<f64>)> = if fine {
+        let halvings = |from: f64, to_div: f64| {
+            let mut v = Vec::new();
+            let mut dt = from / 2.0;
+            while dt >= DT_PAPER / to_div * (1.0 - 1e-9) {
+                v.push(dt);
+                dt /= 2.0;
+            }
+            v
+        };
+        plans
+            .into_iter()
+            .map(|(name, mut knobs)| {
+                let last = *knobs.last().expect("every plan has runs");
+                knobs.extend(match name {
+                    "euler" | "heun" => halvings(last, 1024.0),
+                    "rk4" => halvings(last, 256.0),
+                    "bs32" => vec![3e-6, 1e-6],
+                    _ => vec![3e-5, 1e-5, 3e-6, 1e-6],
+                });
+                (name, knobs)
+            })
+            .collect()
+    } else {
+        plans
     };
     let mut runs = Vec::new();
     for (name, knobs) in &plans {
