@@ -12,7 +12,7 @@
 
 use crate::delaunay::predicates::Frame;
 use crate::delaunay::{
-    Certificate, DelaunayError, Image, Options, PeriodicDelaunay, UpdateOutcome, FACE,
+    Certificate, DelaunayError, Image, Options, PeriodicDelaunay, Scan, UpdateOutcome, FACE,
 };
 use crate::error::{Error, Result};
 use crate::geometry::{PeriodicBox, PeriodicEdge, PeriodicTriangle, Shift, Vec3};
@@ -67,6 +67,9 @@ struct CellsSurface {
     rebuilds: u64,
 }
 
+/// The deepest midpoint level of the in-place refresh (at most `2^6` sub-moves of one move).
+const MIDPOINT_DEPTH: u32 = 6;
+
 /// The source of [`Connectivity::generation`] values.
 static GENERATIONS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
 
@@ -85,6 +88,14 @@ pub struct CheckStats {
     pub since_renewal: u64,
     /// Exact predicate evaluations since the last renewal.
     pub tested_since_renewal: u64,
+    /// Checks whose certificate spared every predicate without looking at a tetrahedron (no node moved
+    /// as far as the smallest tolerance around it).
+    pub untouched: u64,
+    /// Checks that looked only at the tetrahedra of the nodes that moved that far.
+    pub local: u64,
+    /// Moves made in two halves in place because a tetrahedron would have been inverted at the end
+    /// (each level of the recursion counts once).
+    pub halved: u64,
 }
 
 /// The outcome of the exact check of a maintained triangulation against moved positions.
@@ -238,24 +249,10 @@ impl Connectivity {
 
     /// [`Connectivity::refresh`] of the triangulation of all nodes.
     fn refresh_all_nodes(&mut self, pos: &[Vec3], kinds: &[Kind]) -> Result<UpdateOutcome> {
-        match self.check(pos) {
-            Check::Delaunay => return Ok(UpdateOutcome::Kept),
-            Check::Fails(seeds) => {
-                if let Ok(rep) = self
-                    .tri
-                    .repair_mapped(&self.frame, &self.wrap_shift, &seeds)
-                {
-                    match self.cert.as_mut() {
-                        Some(c) => self.tri.recertify(c, &rep.changed),
-                        None => self.renew_certificate(),
-                    }
-                    self.tri_edges = self.tri.periodic_edges();
-                    self.resurface(kinds, Some(&rep.changed));
-                    self.reframe();
-                    return Ok(UpdateOutcome::Repaired { flips: rep.flips });
-                }
-            }
-            Check::Invalid => {}
+        match self.move_in_place(None, pos, kinds, 0) {
+            Some(0) => return Ok(UpdateOutcome::Kept),
+            Some(flips) => return Ok(UpdateOutcome::Repaired { flips }),
+            None => {}
         }
         let bbox = self.tri.periodic_box();
         let mut wrapped = Vec::with_capacity(pos.len());
@@ -276,6 +273,78 @@ impl Connectivity {
         self.frame.shear = self.tri.shear();
         self.reframe();
         Ok(outcome)
+    }
+
+    /// The in-place refresh: the check at `to` (stored positions), then, when faces fail, the flip
+    /// repair from them (`PeriodicDelaunay::repair_mapped`). When a tetrahedron would be inverted at
+    /// `to`, the move from `from` (positions in the triangulation's frame at which it is Delaunay; by
+    /// default its own, those it was last built, repaired or changed at) is made in two halves, each
+    /// refreshed in the same way, recursively to `MIDPOINT_DEPTH` levels: a sliver that flattens on the
+    /// way is, just before, no longer Delaunay, so flips at the midpoint remove it before it inverts.
+    /// Returns the flips made, or `None` when this cannot be done (a failed repair, an inversion at the
+    /// deepest level); the triangulation is then valid and Delaunay at the last position reached.
+    fn move_in_place(
+        &mut self,
+        from: Option<&[Vec3]>,
+        to: &[Vec3],
+        kinds: &[Kind],
+        depth: u32,
+    ) -> Option<usize> {
+        match self.check(to) {
+            Check::Delaunay => Some(0),
+            Check::Fails(seeds) => {
+                let rep = self
+                    .tri
+                    .repair_mapped(&self.frame, &self.wrap_shift, &seeds)
+                    .ok()?;
+                match self.cert.as_mut() {
+                    Some(c) => self.tri.recertify(c, &rep.changed),
+                    None => self.renew_certificate(),
+                }
+                self.tri_edges = self.tri.periodic_edges();
+                self.resurface(kinds, Some(&rep.changed));
+                self.reframe();
+                Some(rep.flips)
+            }
+            Check::Invalid => {
+                let own;
+                let from = match from {
+                    Some(f) => f,
+                    None => {
+                        own = self.tri.positions().to_vec();
+                        &own
+                    }
+                };
+                let ws = &self.wrap_shift;
+                if depth >= MIDPOINT_DEPTH || from.len() != to.len() || ws.len() != to.len() {
+                    return None;
+                }
+                let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
+                // The midpoint in the stored frame (node k's stored position is its position in the
+                // triangulation's frame plus ws[k] . L), and in the triangulation's.
+                let mid: Vec<Vec3> = to
+                    .iter()
+                    .zip(from)
+                    .zip(ws)
+                    .map(|((p, q), s)| {
+                        [
+                            0.5 * (p[0] + q[0] + s[0] as f64 * lx),
+                            0.5 * (p[1] + q[1] + s[1] as f64 * ly),
+                            0.5 * (p[2] + q[2]),
+                        ]
+                    })
+                    .collect();
+                let mid_frame: Vec<Vec3> = mid
+                    .iter()
+                    .zip(ws)
+                    .map(|(p, s)| [p[0] - s[0] as f64 * lx, p[1] - s[1] as f64 * ly, p[2]])
+                    .collect();
+                self.stats.halved += 1;
+                let first = self.move_in_place(Some(from), &mid, kinds, depth + 1)?;
+                let second = self.move_in_place(Some(&mid_frame), to, kinds, depth + 1)?;
+                Some(first + second)
+            }
+        }
     }
 
     /// Follows the tissue's divisions and removals without rebuilding: each parent `parents[k]` (an old
@@ -654,7 +723,11 @@ impl Connectivity {
         match &self.cert {
             Some(c) if c.tol.len() == n_tets => {
                 let (delta, dm) = (&mut self.scratch.0, &mut self.scratch.1);
-                c.select(&self.tri, current, delta, dm, &mut items);
+                match c.select(&self.tri, current, delta, dm, &mut items).1 {
+                    Scan::Nothing => self.stats.untouched += 1,
+                    Scan::Local => self.stats.local += 1,
+                    Scan::Full => {}
+                }
             }
             _ => {
                 items.clear();
@@ -917,5 +990,73 @@ mod tests {
         }
         assert!(m.events().repairs > 0 && m.events().rebuilds == 0);
         assert!(changed > 0, "no repair changed S^E: the test shows nothing");
+    }
+
+    /// A move that would leave a tetrahedron inverted is made in halves in place (checked and repaired
+    /// at the midpoint, then at the end, recursively), not by the general update: every step below
+    /// moves three nodes 0.45 CD at once (and every node a little), and the result is, step after step,
+    /// the connectivity a fresh build with the same z period gives. The certificate's selections that
+    /// look only at the moved nodes' tetrahedra, and those that look at none, are made too.
+    #[test]
+    fn moves_that_would_invert_a_tetrahedron_are_made_in_halves_in_place() {
+        use rand::{Rng, SeedableRng};
+        let size = LatticeSize {
+            nx: 8,
+            ny: 10,
+            nz: 2,
+            ng: 1,
+        };
+        let t = new_lattice(size, [0.1; 3], Params::default(), 5).unwrap();
+        let (bx, z_gap, kinds) = (t.periodic_box(), t.params().z_gap, t.kinds().to_vec());
+        let mut pos = t.positions().to_vec();
+        let mut c = Connectivity::build(&pos, &kinds, bx, z_gap).unwrap();
+        let lz = c.triangulation().lz();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let inside =
+            |p: &Vec3| p[0] > 0.2 && p[0] < bx.lx - 0.2 && p[1] > 0.2 && p[1] < bx.ly - 0.2;
+        let (mut halved_steps, mut rebuilt) = (0, 0);
+        for step in 0..120 {
+            // Every other step only a few nodes move, by 0.45 CD; on the others everything jiggles,
+            // but for every tenth step, when nothing moves.
+            let (few, still) = (step % 2 == 0, step % 10 == 9);
+            if !few && !still {
+                for p in pos.iter_mut() {
+                    let q = [0, 1, 2].map(|k| p[k] + rng.random_range(-2e-3..2e-3));
+                    if inside(&q) {
+                        *p = q;
+                    }
+                }
+            }
+            for _ in 0..(if few { 3 } else { 0 }) {
+                let i = rng.random_range(0..pos.len());
+                let d: [f64; 3] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
+                let norm = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt().max(1e-3);
+                let q = [0, 1, 2].map(|k| pos[i][k] + 0.45 * d[k] / norm);
+                if inside(&q) {
+                    pos[i] = q;
+                }
+            }
+            let before = c.check_stats().halved;
+            if let UpdateOutcome::Rebuilt(_) = c.refresh(&pos, &kinds).unwrap() {
+                rebuilt += 1;
+            }
+            halved_steps += (c.check_stats().halved > before) as usize;
+            let fresh = Connectivity::build_with_period(&pos, &kinds, bx, z_gap, Some(lz)).unwrap();
+            let sorted = |e: &[PeriodicEdge]| {
+                let mut e = e.to_vec();
+                e.sort();
+                e
+            };
+            assert_eq!(sorted(fresh.edges()), sorted(c.edges()), "step {step}");
+            assert_eq!(fresh.surface().len(), c.surface().len(), "step {step}");
+        }
+        let s = c.check_stats();
+        eprintln!("{halved_steps} steps halved, {rebuilt} rebuilt; {s:?}");
+        assert!(halved_steps >= 10, "{halved_steps} steps made in halves");
+        assert_eq!(rebuilt, 0, "moves fell back to the general update");
+        assert!(
+            s.local > 0 && s.untouched > 0 && s.untouched + s.local < s.checks,
+            "{s:?}"
+        );
     }
 }

@@ -21,7 +21,7 @@ use epithelium::host::{ForceField, HostNodes};
 use epithelium::mechanics::{bending_params, spring_params};
 use epithelium::scene::file::Scene;
 use epithelium::scene::lattice::lattice_nodes;
-use epithelium::scene::run::run_realisation;
+use epithelium::scene::run::{build_model, run_realisation};
 use epithelium::{new_lattice, Kind, LatticeSize, Model, Params, PeriodicBox, Vec3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -33,6 +33,7 @@ const SECTIONS: [&str; 5] = ["forces", "triangulation", "step", "host", "relaxat
 
 /// The relaxation scene shipped with the project (the paper's first experiment).
 const RELAXATION: &str = include_str!("../../scenes/relaxation.toml");
+const MIGRATION: &str = include_str!("../../scenes/migration.toml");
 
 /// Repetition budget of one run.
 struct Budget {
@@ -40,6 +41,8 @@ struct Budget {
     target: f64,
     /// Steps of the per-step measurement.
     steps: usize,
+    /// Steps between the per-step measurement's two regimes.
+    settle: usize,
     /// Duration of the relaxation realisation (h).
     relax_hours: f64,
     /// Include the 10^5-node cases (the sheet's forces, the random triangulation).
@@ -248,11 +251,41 @@ fn bench_triangulation(b: &Budget) -> Result<(), String> {
 /// `Model::step(1)` on the migration lattice relaxing from a 0.1 perturbation, and its two stages timed
 /// separately on the same states: the connectivity check/repair (`Connectivity::refresh` on a copy of the
 /// model's connectivity) and the forces (`Model::forces`).
+/// The step of the migration lattice relaxing from a 0.1 perturbation, in two regimes: the first
+/// `b.steps` steps (the transient: the random perturbation relaxes at up to ~1 CD/h, the certificate is
+/// renewed every ~25 steps), and `b.steps` steps after `b.settle` more (settled motion, the tissue
+/// still relaxing). Each refresh is timed on a clone of the model's connectivity, beside a full rebuild
+/// of it from the same positions (`Connectivity::build`).
 fn bench_step(b: &Budget) -> Result<(), String> {
     let s = size(12, 14, 3, 1);
     let t = new_lattice(s, [0.1; 3], Params::default(), 1).map_err(|e| e.to_string())?;
     let mut m = Model::new(t).map_err(|e| e.to_string())?;
+    let what = "perturbed 0.1, no turnover";
+    step_regime(&mut m, b, &format!("{what}, the first steps"))?;
+    m.step(b.settle as u64).map_err(|e| e.to_string())?;
+    step_regime(&mut m, b, &format!("{what}, settled motion"))?;
+    // The migration scene's deformable variant: turnover, the z anchor, and the cells' own
+    // triangulation for the springs and S^E (refreshed too), after `2 settle` steps of its run.
+    let scene = Scene::parse(MIGRATION, "scenes/migration.toml").map_err(|e| e.to_string())?;
+    let v = scene
+        .variants
+        .iter()
+        .find(|v| v.name == "deformable")
+        .ok_or("scenes/migration.toml has no variant `deformable`")?;
+    let mut m = build_model(&scene, v, scene.seed).map_err(|e| e.to_string())?;
+    m.step(2 * b.settle as u64).map_err(|e| e.to_string())?;
+    step_regime(
+        &mut m,
+        b,
+        "scenes/migration.toml, variant deformable (turnover, cells' triangulation)",
+    )
+}
+
+fn step_regime(m: &mut Model, b: &Budget, what: &str) -> Result<(), String> {
+    let s = size(12, 14, 3, 1);
     let n = m.len();
+    let from = m.tissue().time();
+    let cs0 = m.connectivity().check_stats();
     let mut f = vec![[0.0; 3]; n];
     let (mut step, mut conn, mut force) = (Vec::new(), Vec::new(), Vec::new());
     let (mut kept, mut repaired, mut flips, mut rebuilt) = (0, 0, 0, 0);
@@ -284,11 +317,26 @@ fn bench_step(b: &Budget) -> Result<(), String> {
             UpdateOutcome::Rebuilt(_) => rebuilt += 1,
         }
     }
+    let mut rebuild = Vec::new();
+    for _ in 0..b.steps.div_ceil(20) {
+        let t0 = Instant::now();
+        let t = m.tissue();
+        let mut c =
+            Connectivity::build(t.positions(), t.kinds(), t.periodic_box(), t.params().z_gap)
+                .map_err(|e| e.to_string())?;
+        if m.connectivity().cell_triangulation() {
+            c.set_cell_triangulation(true, t.positions(), t.kinds(), t.params().z_gap)
+                .map_err(|e| e.to_string())?;
+        }
+        rebuild.push(t0.elapsed().as_secs_f64());
+        std::hint::black_box(c);
+    }
     println!(
-        "step {} perturbed 0.1, no turnover: {n} nodes, {} steps of dt = {} h",
+        "step {} {what}: {n} nodes, {} steps of dt = {} h, t = {from:.1}-{:.1} h",
         fmt_size(&s),
         b.steps,
-        m.tissue().params().dt
+        m.tissue().params().dt,
+        m.tissue().time()
     );
     for (what, x) in [
         ("Model::step(1)", &mut step),
@@ -302,15 +350,26 @@ fn bench_step(b: &Budget) -> Result<(), String> {
         }
         println!("{}", median_p90_line(what, x));
     }
+    let (conn_med, rebuild_med) = (quantile(&mut conn, 0.5), quantile(&mut rebuild, 0.5));
+    println!(
+        "  full rebuild             median {:>10}  ({} of them; {:.0}x the median refresh)",
+        us(rebuild_med),
+        rebuild.len(),
+        rebuild_med / conn_med
+    );
     println!(
         "  refresh outcomes: {kept} kept, {repaired} repaired ({flips} flips), {rebuilt} rebuilt"
     );
     let cs = m.connectivity().check_stats();
     println!(
-        "  skin certificate: the model's {} checks tested {:.1}% of the predicates exactly, {} renewals",
-        cs.checks,
-        100.0 * cs.tested as f64 / cs.total.max(1) as f64,
-        cs.renewals
+        "  skin certificate: the model's {} checks tested {:.1}% of the predicates exactly, {} renewals; \
+         {} looked at no tetrahedron, {} only at those of the nodes that moved; {} moves halved",
+        cs.checks - cs0.checks,
+        100.0 * (cs.tested - cs0.tested) as f64 / (cs.total - cs0.total).max(1) as f64,
+        cs.renewals - cs0.renewals,
+        cs.untouched - cs0.untouched,
+        cs.local - cs0.local,
+        cs.halved - cs0.halved
     );
     Ok(())
 }
@@ -523,6 +582,7 @@ fn main() -> ExitCode {
         Budget {
             target: 0.15,
             steps: 30,
+            settle: 100,
             relax_hours: 0.2,
             large: false,
         }
@@ -530,6 +590,7 @@ fn main() -> ExitCode {
         Budget {
             target: 2.0,
             steps: 200,
+            settle: 1000,
             relax_hours: 2.0,
             large: true,
         }

@@ -38,6 +38,23 @@ pub struct Certificate {
     pub tol: Vec<[f32; 5]>,
     /// `tmin[t]`: the smallest of `tol[t]` and of its neighbours' tolerances of their faces with `t`.
     tmin: Vec<f32>,
+    /// `nmin[i]`: the smallest `tmin` of the tetrahedra with node `i` as a vertex. While every node's
+    /// displacement is below its `nmin`, no tetrahedron reaches its `tmin` and nothing is selected.
+    nmin: Vec<f32>,
+    /// The tetrahedra with node `i` as a vertex: `inc[inc_start[i]..inc_start[i + 1]]`.
+    inc_start: Vec<u32>,
+    inc: Vec<u32>,
+}
+
+/// Which tetrahedra a [`Certificate::select`] looked at.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scan {
+    /// None: no node moved as far as the smallest tolerance of its tetrahedra.
+    Nothing,
+    /// Only those of the nodes that did (fewer than half the tetrahedra's count of vertex slots).
+    Local,
+    /// All of them.
+    Full,
 }
 
 impl Certificate {
@@ -49,7 +66,7 @@ impl Certificate {
     /// `current`), the orientation of `t` is tested when `max_{i in t} delta_i >= tol`, a face when the
     /// same maximum over both of its tetrahedra is (a superset of its five points). Degenerate predicates
     /// (`tol = 0`) are always tested. `delta` and `dm` are scratch. Returns how many nodes moved beyond
-    /// the top skin.
+    /// the top skin, and which tetrahedra were looked at.
     ///
     /// Only the tetrahedra whose maximum displacement reaches their `tmin` (the smallest tolerance of
     /// their orientation and of their faces, read from either side) are looked at: a face of two
@@ -61,7 +78,21 @@ impl Certificate {
         delta: &mut Vec<f64>,
         dm: &mut Vec<f64>,
         out: &mut Vec<(u32, u8)>,
-    ) -> usize {
+    ) -> (usize, Scan) {
+        self.select_scan(tri, current, delta, dm, out, true)
+    }
+
+    /// [`Certificate::select`]; with `local` false, always by looking at every tetrahedron (what the
+    /// shortcuts must agree with).
+    pub(crate) fn select_scan(
+        &self,
+        tri: &PeriodicDelaunay,
+        current: impl Fn(usize) -> Vec3,
+        delta: &mut Vec<f64>,
+        dm: &mut Vec<f64>,
+        out: &mut Vec<(u32, u8)>,
+        local: bool,
+    ) -> (usize, Scan) {
         out.clear();
         delta.clear();
         let mut stale = 0;
@@ -81,6 +112,47 @@ impl Certificate {
         }
         let n_t = self.tol.len();
         debug_assert_eq!(self.tmin.len(), n_t);
+        // A tetrahedron reaches its `tmin` only through a vertex `i` with `delta_i >= tmin >= nmin_i`
+        // (a hot node): when there are few, only their tetrahedra are looked at.
+        let indexed =
+            local && self.nmin.len() == delta.len() && self.inc_start.len() == delta.len() + 1;
+        if indexed {
+            let mut visits = 0usize;
+            for (i, (&d, &m)) in delta.iter().zip(&self.nmin).enumerate() {
+                if d >= m as f64 {
+                    visits += (self.inc_start[i + 1] - self.inc_start[i]) as usize;
+                }
+            }
+            if visits == 0 {
+                return (stale, Scan::Nothing);
+            }
+            if 2 * visits < n_t {
+                let dmax = |t: usize| {
+                    let v = &tri.tets[t];
+                    delta[v[0].0 as usize]
+                        .max(delta[v[1].0 as usize])
+                        .max(delta[v[2].0 as usize])
+                        .max(delta[v[3].0 as usize])
+                };
+                // `dm` marks the tetrahedra already looked at.
+                dm.clear();
+                dm.resize(n_t, 0.0);
+                for (i, (&d, &m)) in delta.iter().zip(&self.nmin).enumerate() {
+                    if d < m as f64 {
+                        continue;
+                    }
+                    let (a, b) = (self.inc_start[i] as usize, self.inc_start[i + 1] as usize);
+                    for &t in &self.inc[a..b] {
+                        let t = t as usize;
+                        if dm[t] == 0.0 {
+                            dm[t] = 1.0;
+                            self.visit(tri, t, &dmax, out);
+                        }
+                    }
+                }
+                return (stale, Scan::Local);
+            }
+        }
         dm.clear();
         dm.extend(tri.tets.iter().map(|v| {
             delta[v[0].0 as usize]
@@ -88,48 +160,68 @@ impl Certificate {
                 .max(delta[v[2].0 as usize])
                 .max(delta[v[3].0 as usize])
         }));
-        let hot = |t: usize| dm[t] >= self.tmin[t] as f64;
+        let dmax = |t: usize| dm[t];
         for t in 0..n_t {
-            if !hot(t) {
+            self.visit(tri, t, &dmax, out);
+        }
+        (stale, Scan::Full)
+    }
+
+    /// The selection of [`Certificate::select`] at tetrahedron `t`, `dmax(u)` the largest displacement
+    /// of `u`'s vertices: nothing unless `t` reaches its `tmin`; then its orientation and each face
+    /// whose tolerance the displacements of both sides reach, every face from its smaller tetrahedron
+    /// (a face towards a smaller one that does not reach its `tmin`, and so is not looked at, is
+    /// listed here).
+    #[inline]
+    fn visit(
+        &self,
+        tri: &PeriodicDelaunay,
+        t: usize,
+        dmax: &impl Fn(usize) -> f64,
+        out: &mut Vec<(u32, u8)>,
+    ) {
+        let n_t = self.tol.len();
+        let hot = |t: usize, d: f64| d >= self.tmin[t] as f64;
+        let d = dmax(t);
+        if !hot(t, d) {
+            return;
+        }
+        let l = &self.tol[t];
+        for (k, &lk) in l.iter().take(4).enumerate() {
+            let (u, sh) = tri.adjacent[t][k];
+            let u = u as usize;
+            if u >= n_t {
+                // An inconsistent complex: the test reports it.
+                out.push((t as u32, k as u8));
                 continue;
             }
-            let (d, l) = (dm[t], &self.tol[t]);
-            for (k, &lk) in l.iter().take(4).enumerate() {
-                let (u, sh) = tri.adjacent[t][k];
-                let u = u as usize;
-                if u >= n_t {
-                    // An inconsistent complex: the test reports it.
+            let du = dmax(u);
+            if u >= t {
+                if d.max(du) >= lk as f64 {
                     out.push((t as u32, k as u8));
-                    continue;
                 }
-                if u >= t {
-                    if d.max(dm[u]) >= lk as f64 {
-                        out.push((t as u32, k as u8));
-                    }
-                } else if !hot(u) {
-                    // The face belongs to the smaller tetrahedron `u`, which is not looked at: tested
-                    // (from `u`) against `u`'s tolerance of it.
-                    let back = (t as u32, [-sh[0], -sh[1], -sh[2]]);
-                    match (0..4).find(|&j| tri.adjacent[u][j] == back) {
-                        Some(j) => {
-                            if d.max(dm[u]) >= self.tol[u][j] as f64 {
-                                out.push((u as u32, j as u8));
-                            }
+            } else if !hot(u, du) {
+                // The face belongs to the smaller tetrahedron `u`, which is not looked at: tested
+                // (from `u`) against `u`'s tolerance of it.
+                let back = (t as u32, [-sh[0], -sh[1], -sh[2]]);
+                match (0..4).find(|&j| tri.adjacent[u][j] == back) {
+                    Some(j) => {
+                        if d.max(du) >= self.tol[u][j] as f64 {
+                            out.push((u as u32, j as u8));
                         }
-                        // An inconsistent complex: every face of `u` towards `t`.
-                        None => out.extend(
-                            (0..4)
-                                .filter(|&j| tri.adjacent[u][j].0 as usize == t)
-                                .map(|j| (u as u32, j as u8)),
-                        ),
                     }
+                    // An inconsistent complex: every face of `u` towards `t`.
+                    None => out.extend(
+                        (0..4)
+                            .filter(|&j| tri.adjacent[u][j].0 as usize == t)
+                            .map(|j| (u as u32, j as u8)),
+                    ),
                 }
-            }
-            if d >= l[4] as f64 {
-                out.push((t as u32, 4));
             }
         }
-        stale
+        if d >= l[4] as f64 {
+            out.push((t as u32, 4));
+        }
     }
 }
 
@@ -170,6 +262,9 @@ impl PeriodicDelaunay {
             top: TOP_SKIN * self.spacing(),
             tol: vec![[0.0; 5]; self.tets.len()],
             tmin: vec![0.0; self.tets.len()],
+            nmin: Vec::new(),
+            inc_start: Vec::new(),
+            inc: Vec::new(),
         };
         let all: Vec<u32> = (0..self.tets.len() as u32).collect();
         self.recertify(&mut c, &all);
@@ -243,6 +338,36 @@ impl PeriodicDelaunay {
         }
         for t in touched {
             c.tmin[t] = self.tmin_of(c, t);
+        }
+        // Each node's smallest `tmin` and its tetrahedra (a counting sort of the vertex slots).
+        let n = c.reference.len();
+        c.nmin.clear();
+        c.nmin.resize(n, f32::INFINITY);
+        c.inc_start.clear();
+        c.inc_start.resize(n + 1, 0);
+        for (v, &m) in self.tets.iter().zip(&c.tmin) {
+            for &(i, _) in v {
+                let i = i as usize;
+                if i < n {
+                    c.nmin[i] = c.nmin[i].min(m);
+                    c.inc_start[i + 1] += 1;
+                }
+            }
+        }
+        for i in 0..n {
+            c.inc_start[i + 1] += c.inc_start[i];
+        }
+        c.inc.clear();
+        c.inc.resize(c.inc_start[n] as usize, 0);
+        let mut next = c.inc_start.clone();
+        for (t, v) in self.tets.iter().enumerate() {
+            for &(i, _) in v {
+                let i = i as usize;
+                if i < n {
+                    c.inc[next[i] as usize] = t as u32;
+                    next[i] += 1;
+                }
+            }
         }
     }
 

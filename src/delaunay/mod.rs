@@ -50,7 +50,7 @@ mod validate;
 mod tests;
 
 use crate::geometry::{PeriodicBox, PeriodicEdge, PeriodicTriangle, Vec3};
-pub use certificate::Certificate;
+pub use certificate::{Certificate, Scan};
 pub use incremental::Refused;
 pub use predicates::Image;
 pub use repair::Repair;

@@ -1403,3 +1403,54 @@ fn coplanar_layers_are_repaired_by_4_4_flips_not_rebuilt() {
     assert!(repaired > 50, "{repaired} repaired");
     assert!(rebuilt.is_empty(), "rebuilt at {rebuilt:?}");
 }
+
+/// The certificate's shortcuts (nothing looked at when no node moved as far as the smallest tolerance
+/// around it; only the tetrahedra of the nodes that did, when they are few) select exactly what looking
+/// at every tetrahedron selects, for moves of a few nodes by amounts around their tolerances, of many,
+/// and after recertifying a repaired region.
+#[test]
+fn certificate_shortcuts_select_what_the_full_scan_selects() {
+    let (lat, b, _) = lattice(8, 10, 2, 1);
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let pts: Vec<Vec3> = lat
+        .iter()
+        .map(|p| {
+            b.wrap([
+                p[0] + rng.random_range(-0.1..0.1),
+                p[1] + rng.random_range(-0.1..0.1),
+                p[2] + rng.random_range(-0.1..0.1),
+            ])
+            .0
+        })
+        .collect();
+    let t = PeriodicDelaunay::build(&pts, b).unwrap();
+    let mut c = t.certificate(pts.clone());
+    let (mut d, mut dm, mut a, mut z) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut seen = [0usize; 3];
+    for round in 0..400 {
+        if round == 200 {
+            // Recertify a region (as after a repair): the node minima and incidences follow.
+            let slots: Vec<u32> = (0..t.tetrahedra().len() as u32).step_by(7).collect();
+            t.recertify(&mut c, &slots);
+        }
+        let movers = [0, 1, 2, 5, 40, 320][round % 6];
+        let scale = c.top * [0.01, 0.3, 0.8, 1.0, 1.5][round % 5];
+        let mut cur = pts.clone();
+        for _ in 0..movers {
+            let i = rng.random_range(0..cur.len());
+            for x in cur[i].iter_mut() {
+                *x += rng.random_range(-scale..scale);
+            }
+        }
+        let (s1, scan) = c.select(&t, |i| cur[i], &mut d, &mut dm, &mut a);
+        let (s2, full) = c.select_scan(&t, |i| cur[i], &mut d, &mut dm, &mut z, false);
+        assert_eq!(full, Scan::Full);
+        seen[scan as usize] += 1;
+        a.sort_unstable();
+        z.sort_unstable();
+        assert_eq!(s1, s2, "round {round}");
+        assert_eq!(a, z, "round {round}: {movers} nodes moved, {scan:?}");
+    }
+    // Every path was taken.
+    assert!(seen.iter().all(|&n| n >= 10), "{seen:?}");
+}
