@@ -15,7 +15,12 @@
 //! `--reference METHOD:DT` replaces the reference (a fixed-step method and its `dt`; every method is
 //! first order on this model, so forward Euler at a tiny `dt` is the cheapest fine reference), and
 //! `--fine` adds finer runs of every method, down to where the 1e-5 targets are reached:
-//! `--fine --reference euler:1e-7` is the run of the README's 1e-5 rows (about an hour of one core).
+//! `--fine --reference euler:1e-7` is the run of the README's 1e-5 rows (about 15 minutes of one core).
+//! `--scene renewing`: the shipped renewing scene's deformable variant (turnover: divisions, renewal
+//! apoptosis, anoikis; the cells' triangulation), default 1 h, cells matched by their stable ids; a run
+//! whose events differ from the reference's (a cell with no namesake, counted in `unmatched`) reaches no
+//! position target. Its adaptive runs step on the paper's event grid `dt = 0.001` (events happen only
+//! between event steps); every run's events fall on its own grid, so event times differ by up to a step.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -25,11 +30,13 @@ use std::time::Instant;
 use epithelium::integrate::Method;
 use epithelium::io::plot::{Figure, LinePlot, Scale, Series};
 use epithelium::io::vtk::write_atomic;
-use epithelium::scene::run::sample;
+use epithelium::scene::file::Scene;
+use epithelium::scene::run::{build_model, sample};
 use epithelium::{new_lattice, LatticeSize, Model, Params, Vec3};
 
-const USAGE: &str = "usage: epi-workprec [--quick] [--fine] [--duration H] [--out DIR] [--beta B] \
-                     [--alpha A] [--delta D] [--reference METHOD:DT]";
+const USAGE: &str = "usage: epi-workprec [--quick] [--fine] [--scene relaxation|renewing] \
+                     [--duration H] [--out DIR] [--beta B] [--alpha A] [--delta D] \
+                     [--reference METHOD:DT]";
 
 /// The paper's step.
 const DT_PAPER: f64 = 0.001;
@@ -46,11 +53,16 @@ struct Run {
     max_err: f64,
     rms_err: f64,
     g_err: f64,
+    /// Cells of this run or of the reference without a namesake in the other (its events differed).
+    lost: usize,
 }
 
 struct End {
     pos: Vec<Vec3>,
     cells: Vec<bool>,
+    /// Stable ids (cells are matched by id: with turnover the node order differs between runs).
+    ids: Vec<u64>,
+    events: epithelium::integrate::EventCounts,
     mean_abs_g: f64,
     lx: f64,
     ly: f64,
@@ -60,7 +72,25 @@ struct End {
 /// The model parameters (defaults but for `beta` and `alpha`, set by the command line).
 static LAW: std::sync::OnceLock<(f64, f64, f64)> = std::sync::OnceLock::new();
 
+/// `--scene renewing`: the shipped renewing scene's deformable variant instead of the relaxation tissue.
+static RENEWING: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+
+const RENEWING_SCENE: &str = include_str!("../../scenes/renewing.toml");
+
 fn model(dt: f64, method: Method) -> Result<Model, String> {
+    if *RENEWING.get_or_init(|| false) {
+        let scene =
+            Scene::parse(RENEWING_SCENE, "scenes/renewing.toml").map_err(|e| e.to_string())?;
+        let mut v = scene
+            .variants
+            .iter()
+            .find(|v| v.name == "deformable")
+            .ok_or("scenes/renewing.toml has no variant `deformable`")?
+            .clone();
+        v.params.dt = dt;
+        v.method = method;
+        return build_model(&scene, &v, scene.seed).map_err(|e| e.to_string());
+    }
     let (beta, alpha, bending_delta) = *LAW.get_or_init(|| (4.0, 1.01, 0.0));
     let p = Params {
         dt,
@@ -95,6 +125,8 @@ fn run(dt: f64, method: Method, duration: f64) -> Result<(End, f64), String> {
         End {
             pos: m.tissue().positions().to_vec(),
             cells: m.tissue().kinds().iter().map(|k| k.is_cell()).collect(),
+            ids: m.tissue().ids().to_vec(),
+            events: m.events(),
             mean_abs_g: s.mean_abs_g,
             lx: bx.lx,
             ly: bx.ly,
@@ -117,14 +149,25 @@ fn timed(dt: f64, method: Method, duration: f64, budget: f64) -> Result<(End, f6
     Ok((end, best))
 }
 
-/// (max, RMS) of the minimum-image distance between the cells of `a` and `b`.
-fn position_error(a: &End, b: &End) -> (f64, f64) {
+/// (max, RMS) of the minimum-image distance between the cells of `a` and those of `b` with the same
+/// id, and how many cells of either have no namesake in the other (a run whose events differed: another
+/// cell divided or died).
+fn position_error(a: &End, b: &End) -> (f64, f64, usize) {
+    let in_b: std::collections::HashMap<u64, usize> = (0..b.pos.len())
+        .filter(|&j| b.cells[j])
+        .map(|j| (b.ids[j], j))
+        .collect();
     let (mut max, mut sum, mut n) = (0.0f64, 0.0, 0usize);
+    let mut unmatched = 0;
     for i in 0..a.pos.len() {
         if !a.cells[i] {
             continue;
         }
-        let (p, q) = (a.pos[i], b.pos[i]);
+        let Some(&j) = in_b.get(&a.ids[i]) else {
+            unmatched += 1;
+            continue;
+        };
+        let (p, q) = (a.pos[i], b.pos[j]);
         let mut d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
         d[0] -= a.lx * (d[0] / a.lx).round();
         d[1] -= a.ly * (d[1] / a.ly).round();
@@ -133,7 +176,8 @@ fn position_error(a: &End, b: &End) -> (f64, f64) {
         sum += r2;
         n += 1;
     }
-    (max, (sum / n.max(1) as f64).sqrt())
+    unmatched += in_b.len() - n;
+    (max, (sum / n.max(1) as f64).sqrt(), unmatched)
 }
 
 fn main() -> ExitCode {
@@ -149,6 +193,7 @@ fn main() -> ExitCode {
 fn real_main() -> Result<(), String> {
     let mut quick = false;
     let mut fine = false;
+    let mut renewing = false;
     let mut reference_run = (Method::Rk4, DT_PAPER / 64.0);
     let mut law = (4.0, 1.01, 0.0);
     let mut duration = None;
@@ -158,6 +203,16 @@ fn real_main() -> Result<(), String> {
         match a.as_str() {
             "--quick" => quick = true,
             "--fine" => fine = true,
+            "--scene" => match args.next().as_deref() {
+                Some("relaxation") => renewing = false,
+                Some("renewing") => renewing = true,
+                other => {
+                    return Err(format!(
+                        "--scene {}: expected `relaxation` or `renewing`\n{USAGE}",
+                        other.unwrap_or("(nothing)")
+                    ))
+                }
+            },
             "--reference" => {
                 let v = args
                     .next()
@@ -208,16 +263,36 @@ fn real_main() -> Result<(), String> {
     }
     LAW.set(law)
         .map_err(|_| "parameters set twice".to_string())?;
-    let duration = duration.unwrap_or(if quick { 0.1 } else { 0.5 });
+    RENEWING
+        .set(renewing)
+        .map_err(|_| "scene set twice".to_string())?;
+    if renewing && law != (4.0, 1.01, 0.0) {
+        return Err(format!(
+            "--beta, --alpha and --delta apply to the relaxation scene only\n{USAGE}"
+        ));
+    }
+    let duration = duration.unwrap_or(match (quick, renewing) {
+        (true, _) => 0.1,
+        (false, false) => 0.5,
+        (false, true) => 1.0,
+    });
     let budget = if quick { 0.0 } else { 0.3 };
     let cores = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1);
-    println!(
-        "epi-workprec: relaxation [8,10,2,1], perturbation 0.25, no turnover, seed 1, {duration} h, \
-         beta = {}, alpha = {}, bending_delta = {}; {cores} core(s) available, one thread used",
-        law.0, law.1, law.2
-    );
+    if renewing {
+        println!(
+            "epi-workprec: scenes/renewing.toml, variant deformable ([8,10,2,1], turnover with renewal \
+             and anoikis, cells' triangulation), seed 1, {duration} h; cells matched by id; {cores} \
+             core(s) available, one thread used"
+        );
+    } else {
+        println!(
+            "epi-workprec: relaxation [8,10,2,1], perturbation 0.25, no turnover, seed 1, {duration} h, \
+             beta = {}, alpha = {}, bending_delta = {}; {cores} core(s) available, one thread used",
+            law.0, law.1, law.2
+        );
+    }
     std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
     let t0 = Instant::now();
     let (ref_method, ref_dt) = reference_run;
@@ -226,12 +301,20 @@ fn real_main() -> Result<(), String> {
     // The reference's own error, estimated against the same method at twice its step (every method
     // is first order on this model, so this is the size of the reference's own error).
     let (coarser, _) = run(2.0 * ref_dt, ref_method, duration)?;
-    let (ref_max, ref_rms) = position_error(&coarser, &reference);
+    let (ref_max, ref_rms, ref_lost) = position_error(&coarser, &reference);
     let ref_g = (coarser.mean_abs_g - reference.mean_abs_g).abs();
     println!(
         "reference: {ref_name} at dt = {ref_dt:.4e} h ({} force evaluations, {ref_wall:.1} s), mean |G| = {:.6e}",
         reference.force_evals, reference.mean_abs_g
     );
+    if renewing {
+        let e = &reference.events;
+        println!(
+            "reference's events: {} divisions, {} apoptosis onsets, {} apoptotic and {} anoikis removals; \
+             at twice its step {} cells differ",
+            e.divisions, e.apoptosis_onsets, e.apoptotic_removals, e.anoikis_removals, ref_lost
+        );
+    }
     println!(
         "reference's own error, |{ref_name}(dt_ref) - {ref_name}(2 dt_ref)|: max {ref_max:.2e} CD, RMS {ref_rms:.2e} CD, \
          mean |G| {ref_g:.2e} (errors below these are not resolved)"
@@ -291,6 +374,9 @@ fn real_main() -> Result<(), String> {
         for &knob in knobs {
             let (dt, method) = match *name {
                 "euler" | "heun" | "rk4" => (knob, Method::parse(name, 0.0)),
+                // With turnover, events on the paper's grid (divisions and deaths happen only
+                // between event steps: a coarser grid would move them).
+                _ if renewing => (DT_PAPER, Method::parse(name, knob)),
                 _ => (DT_EVENTS_ADAPTIVE, Method::parse(name, knob)),
             };
             let method = method.map_err(|e| e.to_string())?;
@@ -302,7 +388,7 @@ fn real_main() -> Result<(), String> {
                 }
             };
             let (end, wall) = r;
-            let (max_err, rms_err) = position_error(&end, &reference);
+            let (max_err, rms_err, lost) = position_error(&end, &reference);
             runs.push(Run {
                 method: name,
                 knob,
@@ -312,25 +398,35 @@ fn real_main() -> Result<(), String> {
                 max_err,
                 rms_err,
                 g_err: (end.mean_abs_g - reference.mean_abs_g).abs(),
+                lost,
             });
         }
     }
 
-    let mut csv =
-        String::from("method,knob,dt,force_evaluations,wall_s,max_err,rms_err,mean_abs_G_err\n");
+    let mut csv = String::from(
+        "method,knob,dt,force_evaluations,wall_s,max_err,rms_err,mean_abs_G_err,cells_unmatched\n",
+    );
     println!(
-        "\n{:<13} {:>10} {:>9} {:>9} {:>10} {:>10} {:>10} {:>10}",
-        "method", "dt|tol", "event dt", "f-evals", "wall (s)", "max err", "RMS err", "|G| err"
+        "\n{:<13} {:>10} {:>9} {:>9} {:>10} {:>10} {:>10} {:>10} {:>9}",
+        "method",
+        "dt|tol",
+        "event dt",
+        "f-evals",
+        "wall (s)",
+        "max err",
+        "RMS err",
+        "|G| err",
+        "unmatched"
     );
     for r in &runs {
         let _ = writeln!(
             csv,
-            "{},{:e},{:e},{},{:e},{:e},{:e},{:e}",
-            r.method, r.knob, r.dt, r.force_evals, r.wall, r.max_err, r.rms_err, r.g_err
+            "{},{:e},{:e},{},{:e},{:e},{:e},{:e},{}",
+            r.method, r.knob, r.dt, r.force_evals, r.wall, r.max_err, r.rms_err, r.g_err, r.lost
         );
         println!(
-            "{:<13} {:>10.3e} {:>9.1e} {:>9} {:>10.4} {:>10.3e} {:>10.3e} {:>10.3e}",
-            r.method, r.knob, r.dt, r.force_evals, r.wall, r.max_err, r.rms_err, r.g_err
+            "{:<13} {:>10.3e} {:>9.1e} {:>9} {:>10.4} {:>10.3e} {:>10.3e} {:>10.3e} {:>9}",
+            r.method, r.knob, r.dt, r.force_evals, r.wall, r.max_err, r.rms_err, r.g_err, r.lost
         );
     }
     write_atomic(&out.join("workprec.csv"), csv.as_bytes()).map_err(|e| e.to_string())?;
@@ -389,9 +485,19 @@ fn real_main() -> Result<(), String> {
     println!("| error measure | target | fastest run | wall (s) | its error | Euler dt=0.001 / fastest | fastest Euler run |");
     println!("|---|---|---|---|---|---|---|");
     type Metric = fn(&Run) -> f64;
+    // A run whose events differed from the reference's (a cell without namesake) reaches no position
+    // target: its cells are not the reference's.
     let metrics: [(&str, Metric, f64); 3] = [
-        ("max position (CD)", |r| r.max_err, ref_max),
-        ("RMS position (CD)", |r| r.rms_err, ref_rms),
+        (
+            "max position (CD)",
+            |r| if r.lost > 0 { f64::INFINITY } else { r.max_err },
+            ref_max,
+        ),
+        (
+            "RMS position (CD)",
+            |r| if r.lost > 0 { f64::INFINITY } else { r.rms_err },
+            ref_rms,
+        ),
         ("mean abs G", |r| r.g_err, ref_g),
     ];
     for (what, metric, floor) in metrics {
@@ -436,7 +542,14 @@ fn real_main() -> Result<(), String> {
     }
 
     let mut plot = LinePlot::new(
-        &format!("Work-precision, relaxation {duration} h"),
+        &format!(
+            "Work-precision, {} {duration} h",
+            if renewing {
+                "renewing (deformable)"
+            } else {
+                "relaxation"
+            }
+        ),
         "wall time (s)",
         "max position error (CD)",
     )
