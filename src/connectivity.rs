@@ -67,6 +67,10 @@ struct CellsSurface {
     rebuilds: u64,
 }
 
+/// How many tetrahedra a selection looks at for the cost of one exact test, in the rent of the
+/// certificate's renewal rule (see [`Connectivity::is_delaunay`]'s check).
+const LOOKS_PER_TEST: u64 = 8;
+
 /// The deepest midpoint level of the in-place refresh (at most `2^6` sub-moves of one move).
 const MIDPOINT_DEPTH: u32 = 6;
 
@@ -88,6 +92,8 @@ pub struct CheckStats {
     pub since_renewal: u64,
     /// Exact predicate evaluations since the last renewal.
     pub tested_since_renewal: u64,
+    /// Tetrahedra the selections since the last renewal looked at.
+    pub looked_since_renewal: u64,
     /// Checks whose certificate spared every predicate without looking at a tetrahedron (no node moved
     /// as far as the smallest tolerance around it).
     pub untouched: u64,
@@ -607,6 +613,7 @@ impl Connectivity {
         self.stats.renewals += 1;
         self.stats.since_renewal = 0;
         self.stats.tested_since_renewal = 0;
+        self.stats.looked_since_renewal = 0;
     }
 
     /// Recomputes the stored-frame edges and triangles from the triangulation's and the wrap shifts.
@@ -698,8 +705,10 @@ impl Connectivity {
     /// at the current positions (every tolerance recomputed, about three times the cost of testing
     /// everything) when there is none, or when the checks since the last renewal have together tested
     /// twice as many predicates as there are (the tests a renewal would have spared have then cost about
-    /// as much as it does: the rent-or-buy rule) and at least 4 checks have passed (so that motion too
-    /// fast for any certificate does not renew every other step).
+    /// as much as it does: the rent-or-buy rule; the tetrahedra their selections looked at count too,
+    /// `LOOKS_PER_TEST` of them as one test, so that slow motion that keeps every test spared but makes
+    /// each selection look at many tetrahedra renews too) and at least 4 checks have passed (so that
+    /// motion too fast for any certificate does not renew every other step).
     fn check(&mut self, pos: &[Vec3]) -> Check {
         if pos.len() != self.wrap_shift.len() {
             return Check::Invalid;
@@ -723,7 +732,9 @@ impl Connectivity {
         match &self.cert {
             Some(c) if c.tol.len() == n_tets => {
                 let (delta, dm) = (&mut self.scratch.0, &mut self.scratch.1);
-                match c.select(&self.tri, current, delta, dm, &mut items).1 {
+                let (_, scan, looked) = c.select(&self.tri, current, delta, dm, &mut items);
+                self.stats.looked_since_renewal += looked as u64;
+                match scan {
                     Scan::Nothing => self.stats.untouched += 1,
                     Scan::Local => self.stats.local += 1,
                     Scan::Full => {}
@@ -753,7 +764,9 @@ impl Connectivity {
         self.stats.tested_since_renewal += tested as u64;
         let renew = match &self.cert {
             Some(c) if c.tol.len() == n_tets => {
-                self.stats.tested_since_renewal >= 2 * total as u64 && self.stats.since_renewal >= 4
+                let rent = self.stats.tested_since_renewal
+                    + self.stats.looked_since_renewal / LOOKS_PER_TEST;
+                rent >= 2 * total as u64 && self.stats.since_renewal >= 4
             }
             _ => true,
         };
@@ -763,6 +776,7 @@ impl Connectivity {
             self.stats.renewals += 1;
             self.stats.since_renewal = 0;
             self.stats.tested_since_renewal = 0;
+            self.stats.looked_since_renewal = 0;
         }
         check
     }

@@ -66,7 +66,8 @@ impl Certificate {
     /// `current`), the orientation of `t` is tested when `max_{i in t} delta_i >= tol`, a face when the
     /// same maximum over both of its tetrahedra is (a superset of its five points). Degenerate predicates
     /// (`tol = 0`) are always tested. `delta` and `dm` are scratch. Returns how many nodes moved beyond
-    /// the top skin, and which tetrahedra were looked at.
+    /// the top skin, which tetrahedra were looked at, and how many (with repeats, for `Local`: the
+    /// vertex slots of the nodes that moved).
     ///
     /// Only the tetrahedra whose maximum displacement reaches their `tmin` (the smallest tolerance of
     /// their orientation and of their faces, read from either side) are looked at: a face of two
@@ -78,7 +79,7 @@ impl Certificate {
         delta: &mut Vec<f64>,
         dm: &mut Vec<f64>,
         out: &mut Vec<(u32, u8)>,
-    ) -> (usize, Scan) {
+    ) -> (usize, Scan, usize) {
         self.select_scan(tri, current, delta, dm, out, true)
     }
 
@@ -92,7 +93,7 @@ impl Certificate {
         dm: &mut Vec<f64>,
         out: &mut Vec<(u32, u8)>,
         local: bool,
-    ) -> (usize, Scan) {
+    ) -> (usize, Scan, usize) {
         out.clear();
         delta.clear();
         let mut stale = 0;
@@ -124,7 +125,7 @@ impl Certificate {
                 }
             }
             if visits == 0 {
-                return (stale, Scan::Nothing);
+                return (stale, Scan::Nothing, 0);
             }
             if 2 * visits < n_t {
                 let dmax = |t: usize| {
@@ -150,7 +151,7 @@ impl Certificate {
                         }
                     }
                 }
-                return (stale, Scan::Local);
+                return (stale, Scan::Local, visits);
             }
         }
         dm.clear();
@@ -164,7 +165,7 @@ impl Certificate {
         for t in 0..n_t {
             self.visit(tri, t, &dmax, out);
         }
-        (stale, Scan::Full)
+        (stale, Scan::Full, n_t)
     }
 
     /// The selection of [`Certificate::select`] at tetrahedron `t`, `dmax(u)` the largest displacement

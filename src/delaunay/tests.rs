@@ -1442,8 +1442,8 @@ fn certificate_shortcuts_select_what_the_full_scan_selects() {
                 *x += rng.random_range(-scale..scale);
             }
         }
-        let (s1, scan) = c.select(&t, |i| cur[i], &mut d, &mut dm, &mut a);
-        let (s2, full) = c.select_scan(&t, |i| cur[i], &mut d, &mut dm, &mut z, false);
+        let (s1, scan, _) = c.select(&t, |i| cur[i], &mut d, &mut dm, &mut a);
+        let (s2, full, _) = c.select_scan(&t, |i| cur[i], &mut d, &mut dm, &mut z, false);
         assert_eq!(full, Scan::Full);
         seen[scan as usize] += 1;
         a.sort_unstable();
