@@ -7,7 +7,7 @@
 use crate::connectivity::Connectivity;
 use crate::error::{Error, Result};
 use crate::geometry::{PeriodicEdge, PeriodicTriangle, Vec3};
-use crate::integrate::{EventCounts, Method, RkWork};
+use crate::integrate::{EventCounts, Method, RkWork, StepTimes};
 use crate::lifecycle::Turnover;
 use crate::mechanics::{model_energies, model_forces, surface_curvature, Energies, Workspace};
 use crate::tissue::{Kind, Tissue};
@@ -48,6 +48,8 @@ pub struct Model {
     pub(crate) rk: RkWork,
     /// Force evaluations (model + user forces) made by stepping since creation (work counts).
     pub(crate) force_evaluations: u64,
+    /// Wall time of stepping by stage (diagnostics).
+    pub(crate) times: StepTimes,
 }
 
 impl std::fmt::Debug for Model {
@@ -87,6 +89,7 @@ impl Model {
             max_displacement: None,
             rk: RkWork::default(),
             force_evaluations: 0,
+            times: StepTimes::default(),
         }
     }
 
@@ -280,6 +283,12 @@ impl Model {
         m.set_method(x.method)?;
         m.set_max_displacement(x.max_displacement)?;
         Ok((m, x.user))
+    }
+
+    /// Wall time spent by stepping since this model was made, by stage (see [`StepTimes`]; not stored
+    /// in checkpoints, never read by the model: diagnostics for benchmarks).
+    pub fn step_times(&self) -> StepTimes {
+        self.times
     }
 
     /// Force evaluations made by stepping since this model was made (not stored in checkpoints): one per

@@ -5,7 +5,8 @@
 //! cargo run --release -j1 --bin epi-bench [-- [--quick] [--only SECTION]]
 //! ```
 //! `--only` runs one section: `forces`, `triangulation`, `step`, `host` (the host-owned mode against
-//! `Model::step`) or `relaxation`.
+//! `Model::step`), `relaxation`, `scale` (flat sheets from 10^2 to 10^6 nodes: cost per node-step by stage,
+//! memory per node) or `scenes` (the paper's whole scenes, ~20 minutes: only with `--only scenes`).
 //! Default run: under about 3 minutes on one core; `--quick` is a 20 s smoke run (fewer repetitions and
 //! steps, a shorter relaxation, 10^4 instead of 10^5 nodes for the sheet and the random points). Times are medians of repeated runs unless a line says otherwise.
 
@@ -21,7 +22,7 @@ use epithelium::host::{ForceField, HostNodes};
 use epithelium::mechanics::{bending_params, spring_params};
 use epithelium::scene::file::Scene;
 use epithelium::scene::lattice::lattice_nodes;
-use epithelium::scene::run::{build_model, run_realisation};
+use epithelium::scene::run::{build_model, run_realisation, sample};
 use epithelium::{new_lattice, Kind, LatticeSize, Model, Params, PeriodicBox, Vec3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -29,7 +30,15 @@ use rand_chacha::ChaCha8Rng;
 const USAGE: &str = "usage: epi-bench [--quick] [--only forces|triangulation|step|host|relaxation]";
 
 /// The sections, in the order of a full run.
-const SECTIONS: [&str; 5] = ["forces", "triangulation", "step", "host", "relaxation"];
+const SECTIONS: [&str; 7] = [
+    "forces",
+    "triangulation",
+    "step",
+    "host",
+    "relaxation",
+    "scale",
+    "scenes",
+];
 
 /// The relaxation scene shipped with the project (the paper's first experiment).
 const RELAXATION: &str = include_str!("../../scenes/relaxation.toml");
@@ -551,6 +560,150 @@ fn bench_relaxation(b: &Budget) -> Result<(), String> {
     Ok(())
 }
 
+/// The resident set size of this process (bytes; Linux `/proc/self/status`, else 0).
+fn rss_bytes() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmRSS:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
+        })
+        .map_or(0, |kb| kb * 1024)
+}
+
+/// Flat sheets `[Nx, Ny, 3, 1]` (5 Nx Ny nodes) from ~10^2 to ~10^6 nodes, perturbed 0.1 (relaxing: the
+/// transient of the step section, mean over the steps, renewals of the skin certificate included), no turnover:
+/// the model built, 2 steps (the first makes the skin certificate), then steps 3-12 timed, split by stage
+/// (`Model::step_times`), per node-step; the resident memory the model added, per node.
+fn bench_scale(b: &Budget) -> Result<(), String> {
+    // As the step section's transient: the exact lattice is all ties and does not move.
+    const SCALE_PERTURBATION: f64 = 0.1;
+    let sizes: &[(u32, u32)] = if b.large {
+        &[(4, 6), (14, 14), (44, 46), (140, 142), (448, 446)]
+    } else {
+        &[(4, 6), (14, 14), (44, 46)]
+    };
+    println!(
+        "scale: flat sheets [Nx,Ny,3,1] perturbed {SCALE_PERTURBATION}, no turnover; per node-step (ns) \
+         after 2 warm-up steps"
+    );
+    println!(
+        "  {:<16} {:>8} {:>8} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9} {:>10}",
+        "size",
+        "nodes",
+        "build s",
+        "steps",
+        "total",
+        "connect",
+        "forces",
+        "integr",
+        "events",
+        "B/node"
+    );
+    for &(nx, ny) in sizes {
+        let s = size(nx, ny, 3, 1);
+        let rss0 = rss_bytes();
+        let t0 = Instant::now();
+        let t = new_lattice(s, [SCALE_PERTURBATION; 3], Params::default(), 1)
+            .map_err(|e| e.to_string())?;
+        let mut m = Model::new(t).map_err(|e| e.to_string())?;
+        let build = t0.elapsed().as_secs_f64();
+        let n = m.len();
+        // The same window at every size (steps 3-12 of the relaxation), so that the figures compare.
+        let steps = 10;
+        m.step(2).map_err(|e| e.to_string())?;
+        let before = m.step_times();
+        let t1 = Instant::now();
+        m.step(steps).map_err(|e| e.to_string())?;
+        let wall = t1.elapsed().as_secs_f64();
+        let after = m.step_times();
+        let rss = rss_bytes().saturating_sub(rss0);
+        let per = |x: f64| x / (steps as f64 * n as f64) * 1e9;
+        println!(
+            "  {:<16} {:>8} {:>8.2} {:>6} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>10.0}",
+            fmt_size(&s),
+            n,
+            build,
+            steps,
+            per(wall),
+            per(after.connectivity - before.connectivity),
+            per(after.forces - before.forces),
+            per(after.integration - before.integration),
+            per(after.events - before.events),
+            rss as f64 / n as f64
+        );
+    }
+    println!(
+        "  (total: wall time of Model::step per node-step; B/node: resident memory added by building and \
+         stepping the model, per node)"
+    );
+    Ok(())
+}
+
+const RENEWING: &str = include_str!("../../scenes/renewing.toml");
+
+/// The whole scenes of the paper, one realisation each, as `epithelium run` steps them (sampled, no
+/// frames), with the per-step split: relaxation 2 h, renewing 48 h (deformable), migration 480 h (fixed
+/// and deformable; a run that fails is reported with the time it reached). Not in the default run
+/// (about 20 minutes here): `--only scenes`.
+fn bench_scenes() -> Result<(), String> {
+    for (text, path, variant) in [
+        (RELAXATION, "scenes/relaxation.toml", None),
+        (RENEWING, "scenes/renewing.toml", Some("deformable")),
+        (MIGRATION, "scenes/migration.toml", Some("fixed")),
+        (MIGRATION, "scenes/migration.toml", Some("deformable")),
+    ] {
+        let scene = Scene::parse(text, path).map_err(|e| e.to_string())?;
+        let v = match variant {
+            Some(name) => scene
+                .variants
+                .iter()
+                .find(|v| v.name == name)
+                .ok_or(format!("{path} has no variant `{name}`"))?,
+            None => &scene.variants[0],
+        };
+        let mut m = build_model(&scene, v, scene.seed).map_err(|e| e.to_string())?;
+        let dt = v.params.dt;
+        let total = (scene.duration / dt).round() as u64;
+        let t0 = Instant::now();
+        // In blocks of 0.1 h, sampled as the run command samples them.
+        let block = ((0.1 / dt).round() as u64).max(1);
+        let mut done = 0;
+        let mut failure = None;
+        while done < total {
+            let k = block.min(total - done);
+            if let Err(e) = m.step(k) {
+                failure = Some(e.to_string());
+                break;
+            }
+            sample(&mut m).map_err(|e| e.to_string())?;
+            done += k;
+        }
+        let wall = t0.elapsed().as_secs_f64();
+        let st = m.step_times();
+        let per = |x: f64| x / done.max(1) as f64 * 1e6;
+        println!(
+            "scene {path} variant `{}`: {} h of {} h in {wall:.1} s ({:.1} us per step: connectivity {:.1}, \
+             forces {:.1}, integration {:.1}, events {:.1}); {} nodes at the end, events {:?}",
+            v.name,
+            done as f64 * dt,
+            scene.duration,
+            per(wall),
+            per(st.connectivity),
+            per(st.forces),
+            per(st.integration),
+            per(st.events),
+            m.len(),
+            m.events()
+        );
+        if let Some(e) = failure {
+            println!("  stopped: {e}");
+        }
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let (mut quick, mut only) = (false, None);
@@ -640,6 +793,13 @@ fn main() -> ExitCode {
         }
         if on("relaxation") {
             bench_relaxation(&b)?;
+        }
+        if on("scale") {
+            bench_scale(&b)?;
+        }
+        // The whole scenes take ~20 minutes: only when asked for.
+        if only.as_deref() == Some("scenes") {
+            bench_scenes()?;
         }
         Ok(())
     };

@@ -176,6 +176,13 @@ impl Model {
 
     /// Updates the connectivity to the current positions (rebuilds it after a topology change).
     pub(crate) fn update_connectivity(&mut self) -> Result<UpdateOutcome> {
+        let t0 = std::time::Instant::now();
+        let r = self.update_connectivity_untimed();
+        self.times.connectivity += t0.elapsed().as_secs_f64();
+        r
+    }
+
+    fn update_connectivity_untimed(&mut self) -> Result<UpdateOutcome> {
         if self.conn_stale {
             self.rebuild()?;
             return Ok(UpdateOutcome::Kept);

@@ -36,6 +36,19 @@ pub struct EventCounts {
     pub repairs: u64,
 }
 
+/// Wall time spent by stepping since creation, by stage (seconds; diagnostics for benchmarks, never read
+/// by the model). `connectivity` is the connectivity updates (refreshes and rebuilds), `forces` the force
+/// evaluations (model and user forces), `events` the turnover stage (deciding and applying divisions and
+/// removals, following them in the connectivity, the snapshot that makes the step undoable),
+/// `integration` the rest of the move (the update of the positions, boundary conditions, checks).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepTimes {
+    pub events: f64,
+    pub connectivity: f64,
+    pub forces: f64,
+    pub integration: f64,
+}
+
 /// What the event stage of one step decided, on the indices at the start of the step.
 #[derive(Default)]
 struct Plan {
@@ -62,6 +75,7 @@ impl Model {
 
     fn step_once(&mut self) -> Result<()> {
         // Events: decide on the current indices; keep a snapshot only when something will change.
+        let t0 = std::time::Instant::now();
         let snapshot = if self.options.turnover.any() {
             self.update_region_states();
             let plan = self.plan_events()?;
@@ -83,11 +97,17 @@ impl Model {
         } else {
             None
         };
+        let t1 = std::time::Instant::now();
+        let (conn0, forces0) = (self.times.connectivity, self.times.forces);
         let result = if self.method == Method::Euler {
             self.move_nodes()
         } else {
             self.move_nodes_method()
         };
+        let moved = t1.elapsed().as_secs_f64();
+        self.times.events += (t1 - t0).as_secs_f64();
+        self.times.integration +=
+            moved - (self.times.connectivity - conn0) - (self.times.forces - forces0);
         if let (Err(_), Some((t, c, e, stale))) = (&result, snapshot) {
             self.tissue = t;
             self.conn = c;
@@ -124,6 +144,13 @@ impl Model {
 
     /// Model forces plus user forces into `f`, user forces called at `time` (a stage time).
     pub(crate) fn total_forces_at(&mut self, f: &mut [Vec3], time: f64) -> Result<()> {
+        let t0 = std::time::Instant::now();
+        let r = self.total_forces_untimed(f, time);
+        self.times.forces += t0.elapsed().as_secs_f64();
+        r
+    }
+
+    fn total_forces_untimed(&mut self, f: &mut [Vec3], time: f64) -> Result<()> {
         self.force_evaluations += 1;
         self.forces(f)?;
         if self.user.is_empty() {
