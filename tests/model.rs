@@ -408,3 +408,35 @@ fn maintained_cells_only_surface_equals_a_fresh_build() {
         "the cells-only triangulation was rebuilt instead of following the events"
     );
 }
+
+/// `Model::step_times` splits the wall time of stepping by stage: each stage a scene switches on is
+/// counted, the four add up to no more than the wall time of the calls, and a scene without turnover
+/// spends next to nothing on events.
+#[test]
+fn step_times_split_the_wall_time_by_stage() {
+    for (turnover, seed) in [(true, 3), (false, 3)] {
+        let mut m = renewing_model("deformable", 1.0, seed);
+        if !turnover {
+            let mut o = *m.options();
+            o.turnover = Default::default();
+            m.set_options(o).unwrap();
+        }
+        let t0 = std::time::Instant::now();
+        m.step(300).unwrap();
+        let wall = t0.elapsed().as_secs_f64();
+        let s = m.step_times();
+        let sum = s.events + s.connectivity + s.forces + s.integration;
+        assert!(
+            s.connectivity > 0.0 && s.forces > 0.0 && s.integration > 0.0,
+            "{s:?}"
+        );
+        assert!(sum <= wall * (1.0 + 1e-9), "{s:?} sum {sum} > wall {wall}");
+        assert!(sum > 0.5 * wall, "{s:?} sum {sum} against wall {wall}");
+        if turnover {
+            assert!(s.events > 0.0 && m.events().divisions > 0, "{s:?}");
+        } else {
+            assert_eq!(m.events().divisions, 0);
+            assert!(s.events < 0.01 * sum, "no turnover, yet {s:?}");
+        }
+    }
+}
