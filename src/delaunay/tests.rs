@@ -1143,6 +1143,20 @@ fn lattice_has_no_ties_with_the_sheared_closure() {
 // ---------------------------------------------------------------------------------------------
 // Skin certificates.
 
+/// `pts`, each coordinate moved by a uniform amount in `(-amp, amp)`, wrapped into `b`.
+fn jitter(pts: &[Vec3], b: PeriodicBox, amp: f64, rng: &mut ChaCha8Rng) -> Vec<Vec3> {
+    pts.iter()
+        .map(|p| {
+            b.wrap([
+                p[0] + rng.random_range(-amp..amp),
+                p[1] + rng.random_range(-amp..amp),
+                p[2] + rng.random_range(-amp..amp),
+            ])
+            .0
+        })
+        .collect()
+}
+
 /// Every tolerance of a certificate is honoured: moving the points of a certified predicate to random
 /// corners of their tolerance box (each coordinate +-tol, the extreme placements) never changes its exact
 /// sign. On random points and on a perturbed lattice (near-degenerate), where most tolerances are a
@@ -1151,17 +1165,7 @@ fn lattice_has_no_ties_with_the_sheared_closure() {
 fn certificate_tolerances_are_honoured_at_the_corners_of_their_boxes() {
     let (lat, lb, _) = lattice(6, 6, 2, 1);
     let mut rng = ChaCha8Rng::seed_from_u64(11);
-    let jittered: Vec<Vec3> = lat
-        .iter()
-        .map(|p| {
-            lb.wrap([
-                p[0] + rng.random_range(-0.05..0.05),
-                p[1] + rng.random_range(-0.05..0.05),
-                p[2] + rng.random_range(-0.05..0.05),
-            ])
-            .0
-        })
-        .collect();
+    let jittered = jitter(&lat, lb, 0.05, &mut rng);
     let (rp, rb) = random_points(400, 5);
     for (pts, b) in [(rp, rb), (jittered, lb)] {
         let t = PeriodicDelaunay::build(&pts, b).unwrap();
@@ -1412,17 +1416,7 @@ fn coplanar_layers_are_repaired_by_4_4_flips_not_rebuilt() {
 fn certificate_shortcuts_select_what_the_full_scan_selects() {
     let (lat, b, _) = lattice(8, 10, 2, 1);
     let mut rng = ChaCha8Rng::seed_from_u64(12);
-    let pts: Vec<Vec3> = lat
-        .iter()
-        .map(|p| {
-            b.wrap([
-                p[0] + rng.random_range(-0.1..0.1),
-                p[1] + rng.random_range(-0.1..0.1),
-                p[2] + rng.random_range(-0.1..0.1),
-            ])
-            .0
-        })
-        .collect();
+    let pts = jitter(&lat, b, 0.1, &mut rng);
     let t = PeriodicDelaunay::build(&pts, b).unwrap();
     let mut c = t.certificate(pts.clone());
     let (mut d, mut dm, mut a, mut z) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
