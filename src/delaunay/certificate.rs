@@ -38,9 +38,13 @@ pub struct Certificate {
     pub tol: Vec<[f32; 5]>,
     /// `tmin[t]`: the smallest of `tol[t]` and of its neighbours' tolerances of their faces with `t`.
     tmin: Vec<f32>,
-    /// `nmin[i]`: the smallest `tmin` of the tetrahedra with node `i` as a vertex. While every node's
-    /// displacement is below its `nmin`, no tetrahedron reaches its `tmin` and nothing is selected.
+    /// `nmin[i]`: the smallest `tmin` of the tetrahedra with node `i` as a vertex, but for those with a
+    /// degenerate predicate (`tmin = 0`, listed in `zero`: they reach their `tmin` whatever the motion).
+    /// While every node's displacement is below its `nmin` and `zero` is empty, no tetrahedron reaches
+    /// its `tmin` and nothing is selected.
     nmin: Vec<f32>,
+    /// The tetrahedra with `tmin = 0`.
+    zero: Vec<u32>,
     /// The tetrahedra with node `i` as a vertex: `inc[inc_start[i]..inc_start[i + 1]]`.
     inc_start: Vec<u32>,
     inc: Vec<u32>,
@@ -113,12 +117,13 @@ impl Certificate {
         }
         let n_t = self.tol.len();
         debug_assert_eq!(self.tmin.len(), n_t);
-        // A tetrahedron reaches its `tmin` only through a vertex `i` with `delta_i >= tmin >= nmin_i`
-        // (a hot node): when there are few, only their tetrahedra are looked at.
+        // A tetrahedron reaches its `tmin` only if `tmin = 0` (listed in `zero`) or through a vertex `i`
+        // with `delta_i >= tmin >= nmin_i` (a hot node): when there are few, only the tetrahedra of
+        // `zero` and of the hot nodes are looked at.
         let indexed =
             local && self.nmin.len() == delta.len() && self.inc_start.len() == delta.len() + 1;
         if indexed {
-            let mut visits = 0usize;
+            let mut visits = self.zero.len();
             for (i, (&d, &m)) in delta.iter().zip(&self.nmin).enumerate() {
                 if d >= m as f64 {
                     visits += (self.inc_start[i + 1] - self.inc_start[i]) as usize;
@@ -138,6 +143,13 @@ impl Certificate {
                 // `dm` marks the tetrahedra already looked at.
                 dm.clear();
                 dm.resize(n_t, 0.0);
+                for &t in &self.zero {
+                    let t = t as usize;
+                    if dm[t] == 0.0 {
+                        dm[t] = 1.0;
+                        self.visit(tri, t, &dmax, out);
+                    }
+                }
                 for (i, (&d, &m)) in delta.iter().zip(&self.nmin).enumerate() {
                     if d < m as f64 {
                         continue;
@@ -264,6 +276,7 @@ impl PeriodicDelaunay {
             tol: vec![[0.0; 5]; self.tets.len()],
             tmin: vec![0.0; self.tets.len()],
             nmin: Vec::new(),
+            zero: Vec::new(),
             inc_start: Vec::new(),
             inc: Vec::new(),
         };
@@ -346,11 +359,17 @@ impl PeriodicDelaunay {
         c.nmin.resize(n, f32::INFINITY);
         c.inc_start.clear();
         c.inc_start.resize(n + 1, 0);
-        for (v, &m) in self.tets.iter().zip(&c.tmin) {
+        c.zero.clear();
+        for (t, (v, &m)) in self.tets.iter().zip(&c.tmin).enumerate() {
+            if m <= 0.0 {
+                c.zero.push(t as u32);
+            }
             for &(i, _) in v {
                 let i = i as usize;
                 if i < n {
-                    c.nmin[i] = c.nmin[i].min(m);
+                    if m > 0.0 {
+                        c.nmin[i] = c.nmin[i].min(m);
+                    }
                     c.inc_start[i + 1] += 1;
                 }
             }

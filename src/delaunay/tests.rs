@@ -1416,35 +1416,64 @@ fn coplanar_layers_are_repaired_by_4_4_flips_not_rebuilt() {
 fn certificate_shortcuts_select_what_the_full_scan_selects() {
     let (lat, b, _) = lattice(8, 10, 2, 1);
     let mut rng = ChaCha8Rng::seed_from_u64(12);
-    let pts = jitter(&lat, b, 0.1, &mut rng);
-    let t = PeriodicDelaunay::build(&pts, b).unwrap();
-    let mut c = t.certificate(pts.clone());
-    let (mut d, mut dm, mut a, mut z) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let mut seen = [0usize; 3];
-    for round in 0..400 {
-        if round == 200 {
-            // Recertify a region (as after a repair): the node minima and incidences follow.
-            let slots: Vec<u32> = (0..t.tetrahedra().len() as u32).step_by(7).collect();
-            t.recertify(&mut c, &slots);
-        }
-        let movers = [0, 1, 2, 5, 40, 320][round % 6];
-        let scale = c.top * [0.01, 0.3, 0.8, 1.0, 1.5][round % 5];
-        let mut cur = pts.clone();
-        for _ in 0..movers {
-            let i = rng.random_range(0..cur.len());
-            for x in cur[i].iter_mut() {
-                *x += rng.random_range(-scale..scale);
+    // A perturbed lattice, and a rectangular grid (the eight corners of every cell are cospherical)
+    // perturbed but for its half x < 4, left exact: degenerate predicates, of tolerance 0, watched
+    // whatever the motion.
+    let jittered = jitter(&lat, b, 0.1, &mut rng);
+    let ny = (b.ly / 0.9).floor() as usize;
+    let grid: Vec<Vec3> = (0..8 * ny * 4)
+        .map(|n| {
+            let (i, j, k) = (n % 8, (n / 8) % ny, n / (8 * ny));
+            [i as f64 + 0.5, j as f64 * 0.9 + 0.25, k as f64 * 0.75]
+        })
+        .collect();
+    let partly: Vec<Vec3> = grid
+        .iter()
+        .zip(jitter(&grid, b, 0.1, &mut rng))
+        .map(|(p, q)| if p[0] < 4.0 { *p } else { q })
+        .collect();
+    for (set, pts) in [("perturbed", jittered), ("partly exact", partly)] {
+        let t = PeriodicDelaunay::build(&pts, b).unwrap();
+        let mut c = t.certificate(pts.clone());
+        let degenerate = c.tol.iter().flatten().filter(|&&x| x == 0.0).count();
+        let (mut d, mut dm, mut a, mut z) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut seen = [0usize; 3];
+        for round in 0..400 {
+            if round == 200 {
+                // Recertify a region (as after a repair): the node minima and incidences follow.
+                let slots: Vec<u32> = (0..t.tetrahedra().len() as u32).step_by(7).collect();
+                t.recertify(&mut c, &slots);
             }
+            let movers = [0, 1, 2, 5, 40, 320][round % 6];
+            let scale = c.top * [0.01, 0.3, 0.8, 1.0, 1.5][round % 5];
+            let mut cur = pts.clone();
+            for _ in 0..movers {
+                let i = rng.random_range(0..cur.len());
+                for x in cur[i].iter_mut() {
+                    *x += rng.random_range(-scale..scale);
+                }
+            }
+            let (s1, scan, _) = c.select(&t, |i| cur[i], &mut d, &mut dm, &mut a);
+            let (s2, full, _) = c.select_scan(&t, |i| cur[i], &mut d, &mut dm, &mut z, false);
+            assert_eq!(full, Scan::Full);
+            seen[scan as usize] += 1;
+            a.sort_unstable();
+            z.sort_unstable();
+            assert_eq!(s1, s2, "{set}, round {round}");
+            assert_eq!(a, z, "{set}, round {round}: {movers} nodes moved, {scan:?}");
         }
-        let (s1, scan, _) = c.select(&t, |i| cur[i], &mut d, &mut dm, &mut a);
-        let (s2, full, _) = c.select_scan(&t, |i| cur[i], &mut d, &mut dm, &mut z, false);
-        assert_eq!(full, Scan::Full);
-        seen[scan as usize] += 1;
-        a.sort_unstable();
-        z.sort_unstable();
-        assert_eq!(s1, s2, "round {round}");
-        assert_eq!(a, z, "round {round}: {movers} nodes moved, {scan:?}");
+        eprintln!("{set}: {degenerate} degenerate predicates, paths taken {seen:?}");
+        if degenerate == 0 {
+            // Every path was taken.
+            assert!(seen.iter().all(|&n| n >= 10), "{set}: {seen:?}");
+        } else {
+            // Degenerate predicates are always selected, so some tetrahedra are always looked at; the
+            // local path still serves the small moves.
+            assert_eq!(seen[Scan::Nothing as usize], 0, "{set}: {seen:?}");
+            assert!(
+                seen[Scan::Local as usize] >= 10 && seen[Scan::Full as usize] >= 10,
+                "{set}: {seen:?}"
+            );
+        }
     }
-    // Every path was taken.
-    assert!(seen.iter().all(|&n| n >= 10), "{seen:?}");
 }
