@@ -218,6 +218,12 @@ impl Connectivity {
         self.cells.as_ref().map(|c| c.rebuilds)
     }
 
+    /// With `cell_triangulation`, the z period of its cells-only triangulation (diagnostics: its upper
+    /// hull depends on it).
+    pub fn cell_triangulation_lz(&self) -> Option<f64> {
+        self.cells.as_ref().map(|c| c.conn.tri.lz())
+    }
+
     /// Brings the cells-only triangulation (when on) to `pos`: refreshed when the node set is the one it
     /// was built for (`same_nodes`), else rebuilt (divisions and deaths are followed incrementally by
     /// [`Connectivity::follow_events`]; a host's node-set change rebuilds it).

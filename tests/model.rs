@@ -440,3 +440,28 @@ fn step_times_split_the_wall_time_by_stage() {
         }
     }
 }
+
+/// `cell_triangulation_lz`: the z period of the cells-only triangulation when the option is on (at least
+/// the cells' z extent plus the gap), none when it is off.
+#[test]
+fn cells_only_triangulation_reports_its_z_period() {
+    let m = renewing_model("deformable", 1.0, 2);
+    let t = m.tissue();
+    let (lo, hi) = t
+        .positions()
+        .iter()
+        .zip(t.kinds())
+        .filter(|(_, k)| k.is_cell())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (p, _)| {
+            (a.min(p[2]), b.max(p[2]))
+        });
+    let lz = m.connectivity().cell_triangulation_lz().unwrap();
+    assert!(
+        lz >= hi - lo + t.params().z_gap - 1e-9,
+        "lz {lz}, cells' z {lo}..{hi}"
+    );
+    assert!(renewing_model("deformable", 0.0, 2)
+        .connectivity()
+        .cell_triangulation_lz()
+        .is_none());
+}
