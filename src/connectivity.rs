@@ -278,7 +278,7 @@ impl Connectivity {
         let outcome = tri.update(&wrapped).map_err(geometry_error)?;
         self.tri = tri;
         self.wrap_shift = shifts;
-        self.renew_certificate();
+        self.renew_certificate(self.tri.positions().to_vec());
         self.tri_edges = self.tri.periodic_edges();
         self.resurface(kinds, None);
         self.frame.len = [bbox.lx, bbox.ly, self.tri.lz()];
@@ -311,7 +311,7 @@ impl Connectivity {
                     .ok()?;
                 match self.cert.as_mut() {
                     Some(c) => self.tri.recertify(c, &rep.changed),
-                    None => self.renew_certificate(),
+                    None => self.renew_certificate(self.tri.positions().to_vec()),
                 }
                 self.tri_edges = self.tri.periodic_edges();
                 self.resurface(kinds, Some(&rep.changed));
@@ -613,9 +613,10 @@ impl Connectivity {
         self.tri_surface = surface_from_sides(&self.sides);
     }
 
-    /// A new certificate with the triangulation's own positions as reference.
-    fn renew_certificate(&mut self) {
-        self.cert = Some(self.tri.certificate(self.tri.positions().to_vec()));
+    /// A new certificate at `reference` (positions in the triangulation's frame), and the renewal
+    /// rule's counters reset.
+    fn renew_certificate(&mut self, reference: Vec<Vec3>) {
+        self.cert = Some(self.tri.certificate(reference));
         self.stats.renewals += 1;
         self.stats.since_renewal = 0;
         self.stats.tested_since_renewal = 0;
@@ -778,11 +779,7 @@ impl Connectivity {
         };
         if renew && !matches!(check, Check::Invalid) {
             let reference: Vec<Vec3> = (0..pos.len()).map(current).collect();
-            self.cert = Some(self.tri.certificate(reference));
-            self.stats.renewals += 1;
-            self.stats.since_renewal = 0;
-            self.stats.tested_since_renewal = 0;
-            self.stats.looked_since_renewal = 0;
+            self.renew_certificate(reference);
         }
         check
     }

@@ -133,46 +133,30 @@ impl Certificate {
                 return (stale, Scan::Nothing, 0);
             }
             if 2 * visits < n_t {
-                let dmax = |t: usize| {
-                    let v = &tri.tets[t];
-                    delta[v[0].0 as usize]
-                        .max(delta[v[1].0 as usize])
-                        .max(delta[v[2].0 as usize])
-                        .max(delta[v[3].0 as usize])
-                };
+                let dmax = |t: usize| vertex_max(delta, &tri.tets[t]);
+                let of_hot_nodes = delta
+                    .iter()
+                    .zip(&self.nmin)
+                    .enumerate()
+                    .filter(|(_, (&d, &m))| d >= m as f64)
+                    .flat_map(|(i, _)| {
+                        &self.inc[self.inc_start[i] as usize..self.inc_start[i + 1] as usize]
+                    });
                 // `dm` marks the tetrahedra already looked at.
                 dm.clear();
                 dm.resize(n_t, 0.0);
-                for &t in &self.zero {
+                for &t in self.zero.iter().chain(of_hot_nodes) {
                     let t = t as usize;
                     if dm[t] == 0.0 {
                         dm[t] = 1.0;
                         self.visit(tri, t, &dmax, out);
                     }
                 }
-                for (i, (&d, &m)) in delta.iter().zip(&self.nmin).enumerate() {
-                    if d < m as f64 {
-                        continue;
-                    }
-                    let (a, b) = (self.inc_start[i] as usize, self.inc_start[i + 1] as usize);
-                    for &t in &self.inc[a..b] {
-                        let t = t as usize;
-                        if dm[t] == 0.0 {
-                            dm[t] = 1.0;
-                            self.visit(tri, t, &dmax, out);
-                        }
-                    }
-                }
                 return (stale, Scan::Local, visits);
             }
         }
         dm.clear();
-        dm.extend(tri.tets.iter().map(|v| {
-            delta[v[0].0 as usize]
-                .max(delta[v[1].0 as usize])
-                .max(delta[v[2].0 as usize])
-                .max(delta[v[3].0 as usize])
-        }));
+        dm.extend(tri.tets.iter().map(|v| vertex_max(delta, v)));
         let dmax = |t: usize| dm[t];
         for t in 0..n_t {
             self.visit(tri, t, &dmax, out);
@@ -236,6 +220,15 @@ impl Certificate {
             out.push((t as u32, 4));
         }
     }
+}
+
+/// The largest displacement `delta` of the vertices of a tetrahedron.
+#[inline]
+fn vertex_max(delta: &[f64], v: &[Image; 4]) -> f64 {
+    delta[v[0].0 as usize]
+        .max(delta[v[1].0 as usize])
+        .max(delta[v[2].0 as usize])
+        .max(delta[v[3].0 as usize])
 }
 
 /// A tolerance stored as `f32`, rounded down.
