@@ -139,13 +139,21 @@ fn tolerance(v: Fe, bound: f64, top: f64) -> f64 {
     (margin / bound * (1.0 - 1e-9)).min(top)
 }
 
-/// A coordinate difference widened by `spread` (see [`Frame::fe_rel_spread`]).
+/// Minus the sum of the gradients in the first points: the gradient in the last one, from which they
+/// are all measured.
 #[inline]
-fn spread(d: [Fe; 3], spread: f64) -> [Fe; 3] {
-    d.map(|x| Fe {
-        v: x.v,
-        e: x.e + spread,
+fn minus_sum(g: &[[Fe; 3]]) -> [Fe; 3] {
+    [0, 1, 2].map(|k| {
+        let s = g.iter().fold(Fe { v: 0.0, e: 0.0 }, |s, x| s.add(x[k]));
+        Fe { v: -s.v, e: s.e }
     })
+}
+
+/// The sum of the largest absolute values an enclosed gradient allows: with every coordinate moved by
+/// at most `x`, the value moves by at most `x` times this (the mean value theorem).
+#[inline]
+fn gradient_bound(g: &[[Fe; 3]]) -> f64 {
+    g.iter().flatten().map(|x| x.max_abs()).sum()
 }
 
 /// `(a - e) + k L` with its rounding error bound.
@@ -335,19 +343,24 @@ impl Frame {
         );
         let v = fe_det3(&a, &b, &c);
         let sign = v.certain_sign()?;
-        let s = 2.0 * top;
-        let (a, b, c) = (spread(a, s), spread(b, s), spread(c, s));
+        Some((
+            sign,
+            tolerance(v, gradient_bound(&self.orient3d_gradient(p, top)), top),
+        ))
+    }
+
+    /// The gradient of `orient3d(a, b, c, d) = det(a - d, b - d, c - d)` in the coordinates of
+    /// `a, b, c, d` (`(b - d) x (c - d)`, `(c - d) x (a - d)`, `(a - d) x (b - d)`, minus their sum),
+    /// enclosed over every placement of the points within `skin` of theirs (each coordinate).
+    fn orient3d_gradient(&self, p: [Image; 4], skin: f64) -> [[Fe; 3]; 4] {
+        let s = 2.0 * skin;
+        let (a, b, c) = (
+            self.fe_rel_spread(p[0], p[3], s),
+            self.fe_rel_spread(p[1], p[3], s),
+            self.fe_rel_spread(p[2], p[3], s),
+        );
         let g = [fe_cross(&b, &c), fe_cross(&c, &a), fe_cross(&a, &b)];
-        let mut bound = 0.0;
-        for k in 0..3 {
-            let mut sum = Fe { v: 0.0, e: 0.0 };
-            for gi in &g {
-                bound += gi[k].max_abs();
-                sum = sum.add(gi[k]);
-            }
-            bound += sum.max_abs();
-        }
-        Some((sign, tolerance(v, bound, top)))
+        [g[0], g[1], g[2], minus_sum(&g)]
     }
 
     /// As [`Frame::orient3d_tolerance`], for `insphere(a, b, c, d, e)`: the gradient of the 4x4
@@ -362,8 +375,18 @@ impl Frame {
             .add(l[1].mul(fe_det3(&r[0], &r[2], &r[3])))
             .sub(l[0].mul(fe_det3(&r[1], &r[2], &r[3])));
         let sign = v.certain_sign()?;
-        let s = 2.0 * top;
-        let r = r.map(|d| spread(d, s));
+        Some((
+            sign,
+            tolerance(v, gradient_bound(&self.insphere_gradient(p, top)), top),
+        ))
+    }
+
+    /// The gradient of `insphere(a, b, c, d, e)` in the coordinates of `a, b, c, d, e` (see
+    /// [`Frame::insphere_tolerance`]), enclosed over every placement of the points within `skin` of
+    /// theirs (each coordinate).
+    fn insphere_gradient(&self, p: [Image; 5], skin: f64) -> [[Fe; 3]; 5] {
+        let s = 2.0 * skin;
+        let r = [0, 1, 2, 3].map(|i| self.fe_rel_spread(p[i], p[4], s));
         let rows: [[Fe; 4]; 4] = [0, 1, 2, 3].map(|i| {
             let d = &r[i];
             [
@@ -379,7 +402,15 @@ impl Frame {
         // M_2 = D_p s_qr - D_q s_pr + D_r s_pq (rows A, B, D), M_3 the same with C.
         let pair =
             |x: &[Fe; 4], y: &[Fe; 4], a: usize, b: usize| x[a].mul(y[b]).sub(x[b].mul(y[a]));
-        let idx = |a: usize, b: usize| [0, 0, 1, 2, 0, 3, 4, 0, 0, 0, 5][a * 3 + b];
+        // The position of the column pair (a, b), a < b, in `cols`.
+        let idx = |a: usize, b: usize| match (a, b) {
+            (0, 1) => 0,
+            (0, 2) => 1,
+            (0, 3) => 2,
+            (1, 2) => 3,
+            (1, 3) => 4,
+            _ => 5,
+        };
         let cols = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)];
         let s01 = cols.map(|(a, b)| pair(&rows[0], &rows[1], a, b));
         let c23 = cols.map(|(a, b)| pair(&rows[2], &rows[3], a, b));
@@ -405,21 +436,27 @@ impl Frame {
                 }
             }
         };
-        let mut bound = 0.0;
-        let mut sum = [Fe { v: 0.0, e: 0.0 }; 3];
-        for (i, row) in rows.iter().enumerate() {
+        let two = Fe { v: 2.0, e: 0.0 };
+        let g = [0, 1, 2, 3].map(|i| {
             let c3 = cof(i, 3);
-            let two = Fe { v: 2.0, e: 0.0 };
-            for k in 0..3 {
-                let g = cof(i, k).add(two.mul(c3).mul(row[k]));
-                bound += g.max_abs();
-                sum[k] = sum[k].add(g);
-            }
-        }
-        for x in &sum {
-            bound += x.max_abs();
-        }
-        Some((sign, tolerance(v, bound, top)))
+            [0, 1, 2].map(|k| cof(i, k).add(two.mul(c3).mul(rows[i][k])))
+        });
+        [g[0], g[1], g[2], g[3], minus_sum(&g)]
+    }
+
+    /// The gradient enclosures of [`Frame::orient3d_tolerance`] (4 points) and
+    /// [`Frame::insphere_tolerance`] (5 points) over the `skin` box, as `(value, error bound)` per
+    /// coordinate: every placement's exact gradient is within the bound of the value (for tests).
+    pub(crate) fn gradient_enclosure(&self, p: &[Image], skin: f64) -> Vec<[(f64, f64); 3]> {
+        let g = match p.len() {
+            4 => self
+                .orient3d_gradient([p[0], p[1], p[2], p[3]], skin)
+                .to_vec(),
+            _ => self
+                .insphere_gradient([p[0], p[1], p[2], p[3], p[4]], skin)
+                .to_vec(),
+        };
+        g.iter().map(|x| x.map(|f| (f.v, f.e))).collect()
     }
 
     /// Floating-point coordinates of an image (rounded; for geometry that needs no exactness).

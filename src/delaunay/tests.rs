@@ -1222,6 +1222,167 @@ fn certificate_tolerances_are_honoured_at_the_corners_of_their_boxes() {
     }
 }
 
+/// The certified predicates of a triangulation: for every tetrahedron `t` and `k` in 0..5 with a
+/// nonzero tolerance, `(t, k, points)` (`k = 4`: the orientation's four points; else face `k`'s five,
+/// the far vertex last), in the order the certificate evaluates them.
+fn certified_predicates(t: &PeriodicDelaunay, c: &Certificate) -> Vec<(usize, usize, Vec<Image>)> {
+    let mut out = Vec::new();
+    for (ti, v) in t.tetrahedra().iter().enumerate() {
+        let rv = [v[1], v[0], v[2], v[3]];
+        for k in 0..5 {
+            if c.tol[ti][k] == 0.0 {
+                continue;
+            }
+            let pts: Vec<Image> = if k == 4 {
+                rv.to_vec()
+            } else {
+                vec![rv[0], rv[1], rv[2], rv[3], t.opposite(ti, k).unwrap()]
+            };
+            out.push((ti, k, pts));
+        }
+    }
+    out
+}
+
+/// `orient3d` (4 points) or `insphere` (5) in plain floating point on coordinates, by nalgebra's
+/// determinants: an implementation independent of the predicates'.
+fn predicate_f64(q: &[[f64; 3]]) -> f64 {
+    let last = q[q.len() - 1];
+    let d: Vec<[f64; 3]> = q[..q.len() - 1]
+        .iter()
+        .map(|p| [p[0] - last[0], p[1] - last[1], p[2] - last[2]])
+        .collect();
+    if q.len() == 4 {
+        nalgebra::Matrix3::from_fn(|i, j| d[i][j]).determinant()
+    } else {
+        nalgebra::Matrix4::from_fn(|i, j| {
+            if j < 3 {
+                d[i][j]
+            } else {
+                d[i][0] * d[i][0] + d[i][1] * d[i][1] + d[i][2] * d[i][2]
+            }
+        })
+        .determinant()
+    }
+}
+
+/// The gradient enclosures behind the tolerances contain the true gradient: at the reference and at
+/// random placements within the top skin (corners and interior), the central difference of the
+/// predicate's determinant (exact for these polynomials, of degree 2 in each coordinate, up to
+/// rounding) is within each component's enclosure. A wrong cofactor or sign in the enclosure (the
+/// tolerance would then promise more than the predicate keeps) fails here.
+#[test]
+fn gradient_enclosures_contain_the_true_gradient() {
+    let (lat, lb, _) = lattice(6, 6, 2, 1);
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let jittered = jitter(&lat, lb, 0.05, &mut rng);
+    let (rp, rb) = random_points(300, 6);
+    let mut checked = 0;
+    for (pts, b) in [(rp, rb), (jittered, lb)] {
+        let t = PeriodicDelaunay::build(&pts, b).unwrap();
+        let c = t.certificate(pts.clone());
+        let f = t.frame(pts.clone());
+        for (ti, k, q) in certified_predicates(&t, &c) {
+            let enc = f.gradient_enclosure(&q, c.top);
+            assert_eq!(enc.len(), q.len());
+            let base: Vec<[f64; 3]> = q.iter().map(|&im| f.coord(im)).collect();
+            for trial in 0..3 {
+                // The reference, a random corner of the top box, a random interior placement.
+                let placed: Vec<[f64; 3]> = base
+                    .iter()
+                    .map(|p| {
+                        p.map(|x| match trial {
+                            0 => x,
+                            1 => x + if rng.random_bool(0.5) { c.top } else { -c.top },
+                            _ => x + rng.random_range(-c.top..c.top),
+                        })
+                    })
+                    .collect();
+                let scale: f64 = placed
+                    .iter()
+                    .flatten()
+                    .map(|x| (x - placed[0][0]).abs())
+                    .fold(1.0, f64::max);
+                let h = 0.1;
+                for m in 0..q.len() {
+                    for d in 0..3 {
+                        let mut plus = placed.clone();
+                        let mut minus = placed.clone();
+                        plus[m][d] += h;
+                        minus[m][d] -= h;
+                        let g = (predicate_f64(&plus) - predicate_f64(&minus)) / (2.0 * h);
+                        let (v, e) = enc[m][d];
+                        // Rounding of the difference quotient: a few ulps of the largest term.
+                        let slack = 1e-11 * scale.powi(q.len() as i32);
+                        assert!(
+                            (g - v).abs() <= e + slack,
+                            "tetrahedron {ti} predicate {k}, point {m} coordinate {d}: gradient {g} \
+                             outside {v} +- {e}"
+                        );
+                        checked += 1;
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("{checked} gradient components inside their enclosures");
+}
+
+/// Every tolerance survives the worst placement to first order: each coordinate of each point moved by
+/// the tolerance against the sign of the predicate's gradient there (the corner that drives the value
+/// to 0 fastest), the exact sign is unchanged. Random corners (above) rarely find that corner.
+#[test]
+fn certificate_tolerances_hold_at_the_adversarial_corner() {
+    let (lat, lb, _) = lattice(6, 6, 2, 1);
+    let mut rng = ChaCha8Rng::seed_from_u64(13);
+    let mut checked = 0;
+    for amp in [0.01, 0.05] {
+        let jittered = jitter(&lat, lb, amp, &mut rng);
+        let (rp, rb) = random_points(300, 7);
+        for (pts, b) in [(rp, rb), (jittered, lb)] {
+            let t = PeriodicDelaunay::build(&pts, b).unwrap();
+            let c = t.certificate(pts.clone());
+            let mut f = t.frame(pts.clone());
+            for (ti, k, q) in certified_predicates(&t, &c) {
+                let tol = c.tol[ti][k] as f64;
+                let want = if k == 4 { 1.0 } else { -1.0 };
+                let g: Vec<[f64; 3]> = f
+                    .gradient_enclosure(&q, 0.0)
+                    .iter()
+                    .map(|x| x.map(|y| y.0))
+                    .collect();
+                // A node may appear as two of the points (periodic images): its gradient is their sum.
+                let mut by_node: std::collections::BTreeMap<u32, [f64; 3]> = Default::default();
+                for (im, gi) in q.iter().zip(&g) {
+                    let e = by_node.entry(im.0).or_insert([0.0; 3]);
+                    for d in 0..3 {
+                        e[d] += gi[d];
+                    }
+                }
+                for (&nd, gn) in &by_node {
+                    let p = pts[nd as usize];
+                    f.base[nd as usize] =
+                        [0, 1, 2].map(|d| p[d] - want * gn[d].signum() * tol * (1.0 - 1e-9));
+                }
+                let sign = if k == 4 {
+                    f.orient3d([q[0], q[1], q[2], q[3]])
+                } else {
+                    f.insphere([q[0], q[1], q[2], q[3], q[4]])
+                };
+                assert_eq!(
+                    sign as f64, want,
+                    "tetrahedron {ti} predicate {k} tolerance {tol}"
+                );
+                for &nd in by_node.keys() {
+                    f.base[nd as usize] = pts[nd as usize];
+                }
+                checked += 1;
+            }
+        }
+    }
+    eprintln!("{checked} adversarial corners");
+}
+
 /// The tolerance is not wildly pessimistic: a predicate whose sign flips when its points move by `x`
 /// at a random corner has a tolerance below `x` (trivially) and, for most, above `x / 1000`.
 #[test]
