@@ -34,6 +34,30 @@ fn shifted(v: [Image; 4], s: Offset) -> [Image; 4] {
     v.map(|(m, o)| (m, add(o, s)))
 }
 
+/// The entry of the outside neighbour `u` (shift `su` into the new tetrahedron's frame) that points
+/// across face `k` of the new tetrahedron `w`: found by the face's vertices, and checked to be the entry
+/// that pointed at the old tetrahedron, `old`, before the change. Not by `old` alone: the new
+/// tetrahedra reuse the old ones' slots, so after an earlier back pointer was rewritten two entries of
+/// `u` can name the same slot with the same shift (a neighbour of two old tetrahedra), and a search by
+/// value could rewrite the wrong one.
+fn back_entry(
+    mesh: &Mesh<'_>,
+    u: u32,
+    su: Offset,
+    w: [Image; 4],
+    k: usize,
+    old: (u32, Offset),
+) -> Option<usize> {
+    let face = FACE[k].map(|m| minus(w[m], su));
+    let j = (0..4).find(|&j| !face.contains(&mesh.tets[u as usize][j]))?;
+    (mesh.adj[u as usize][j] == old).then_some(j)
+}
+
+#[inline]
+fn minus(p: Image, s: Offset) -> Image {
+    (p.0, [p.1[0] - s[0], p.1[1] - s[1], p.1[2] - s[2]])
+}
+
 /// The `idx`-th slot for a new tetrahedron: a freed one while they last, then a new one; saved.
 fn take_slot(mesh: &mut Mesh<'_>, slots: &mut Vec<u32>, idx: usize) -> u32 {
     let slot = if idx < slots.len() {
@@ -175,7 +199,7 @@ impl PeriodicDelaunay {
             let mut a = [(u32::MAX, [0i32; 3]); 4];
             a[k] = (u, su);
             // Back pointer in the outside neighbour (frame of u: minus su).
-            match (0..4).find(|&j| mesh.adj[u as usize][j] == (t, back_old)) {
+            match back_entry(&mesh, u, su, w, k, (t, back_old)) {
                 Some(j) => {
                     mesh.save(u);
                     mesh.adj[u as usize][j] = (slot, [-su[0], -su[1], -su[2]]);
@@ -439,7 +463,7 @@ impl PeriodicDelaunay {
                     }
                     let (t, _, (u, su), back_old) = link[li];
                     a[kout] = (u, su);
-                    match (0..4).find(|&j| mesh.adj[u as usize][j] == (t, back_old)) {
+                    match back_entry(&mesh, u, su, mesh.tets[slot as usize], kout, (t, back_old)) {
                         Some(j) => {
                             mesh.save(u);
                             mesh.adj[u as usize][j] = (slot, [-su[0], -su[1], -su[2]]);

@@ -140,6 +140,10 @@ impl PeriodicDelaunay {
             shift_of[i] = a;
         }
         let a_of = |t: u32| -> Offset { changed.binary_search(&t).map_or([0; 3], |i| shift_of[i]) };
+        // The back entries of the unchanged neighbours are found before any is rewritten: a neighbour
+        // sharing two faces with one changed tetrahedron has two entries naming it, and a rewritten
+        // one could match the search for the other.
+        let mut backs: Vec<(u32, usize, Offset)> = Vec::new();
         for (i, &t) in changed.iter().enumerate() {
             let at = shift_of[i];
             for k in 0..4 {
@@ -150,10 +154,13 @@ impl PeriodicDelaunay {
                 if changed.binary_search(&u).is_err() {
                     let back = [-s[0], -s[1], -s[2]];
                     if let Some(j) = (0..4).find(|&j| mesh.adj[u as usize][j] == (t, back)) {
-                        mesh.adj[u as usize][j] = (t, [-ns[0], -ns[1], -ns[2]]);
+                        backs.push((u, j, [-ns[0], -ns[1], -ns[2]]));
                     }
                 }
             }
+        }
+        for (u, j, s) in backs {
+            mesh.adj[u as usize][j].1 = s;
         }
         // Patch the edge list around the nodes whose tetrahedra changed.
         let mut dirty = vec![false; self.n];

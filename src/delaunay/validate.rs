@@ -2,7 +2,8 @@
 //!
 //! Checks, all exact except the volume sum:
 //! - every tetrahedron is positively oriented (exact orient3d on the images);
-//! - every face is shared by exactly two tetrahedra, which lie on opposite sides of it (exact);
+//! - every face is shared by exactly two tetrahedra, which lie on opposite sides of it (exact), and
+//!   the stored adjacency names that neighbour and its shift;
 //! - no tetrahedron repeats a vertex (two images of one node are allowed);
 //! - the volumes sum to `lx ly lz` within a relative `1e-9`;
 //! - the Euler characteristic `V - E + F - T` is 0 (with `F = 2T`);
@@ -44,6 +45,23 @@ pub(crate) fn validate(tri: &PeriodicDelaunay, points: &[Vec3]) -> Result<(), St
         }
     }
     let adj = pair_faces(tets)?;
+    // The stored adjacency (what walks, flips, the certificate and the incremental operations read)
+    // is the one the faces define.
+    if tri.adjacent.len() != tets.len() {
+        return Err(format!(
+            "{} adjacency entries for {} tetrahedra",
+            tri.adjacent.len(),
+            tets.len()
+        ));
+    }
+    for (t, (stored, want)) in tri.adjacent.iter().zip(&adj).enumerate() {
+        if let Some(k) = (0..4).find(|&k| stored[k] != want[k]) {
+            return Err(format!(
+                "stored neighbour of tetrahedron {t} across face {k} is {:?}, its face is shared with {:?}",
+                stored[k], want[k]
+            ));
+        }
+    }
     for (t, v) in tets.iter().enumerate() {
         for k in 0..4 {
             let (u, s) = adj[t][k];
