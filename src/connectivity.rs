@@ -71,6 +71,10 @@ struct CellsSurface {
 /// certificate's renewal rule (see [`Connectivity::is_delaunay`]'s check).
 const LOOKS_PER_TEST: u64 = 8;
 
+/// A renewal due by the rent rule renews only the hot nodes' tetrahedra when their vertex slots are at
+/// most `1 / PARTIAL_SHARE` of all (fast local motion: divisions, deaths, a few nodes pushed).
+const PARTIAL_SHARE: usize = 4;
+
 /// The deepest midpoint level of the in-place refresh (at most `2^6` sub-moves of one move).
 const MIDPOINT_DEPTH: u32 = 6;
 
@@ -99,6 +103,8 @@ pub struct CheckStats {
     pub untouched: u64,
     /// Checks that looked only at the tetrahedra of the nodes that moved that far.
     pub local: u64,
+    /// Renewals of the hot nodes' tetrahedra only (see [`Connectivity::is_delaunay`]'s check).
+    pub partial_renewals: u64,
     /// Moves made in two halves in place because a tetrahedron would have been inverted at the end
     /// (each level of the recursion counts once).
     pub halved: u64,
@@ -618,6 +624,11 @@ impl Connectivity {
     fn renew_certificate(&mut self, reference: Vec<Vec3>) {
         self.cert = Some(self.tri.certificate(reference));
         self.stats.renewals += 1;
+        self.reset_rent();
+    }
+
+    /// The renewal rule's counters reset (after a renewal, whole or of the hot nodes).
+    fn reset_rent(&mut self) {
         self.stats.since_renewal = 0;
         self.stats.tested_since_renewal = 0;
         self.stats.looked_since_renewal = 0;
@@ -778,8 +789,25 @@ impl Connectivity {
             _ => true,
         };
         if renew && !matches!(check, Check::Invalid) {
-            let reference: Vec<Vec3> = (0..pos.len()).map(current).collect();
-            self.renew_certificate(reference);
+            // When the nodes that make the selections look (the hot ones) have few tetrahedra, only
+            // theirs are renewed (their references moved to the current positions); else everything.
+            let partial = match self.cert.as_mut() {
+                Some(c) if c.tol.len() == n_tets => {
+                    let (hot, slots) = c.hot_nodes(&self.scratch.0);
+                    (!hot.is_empty() && PARTIAL_SHARE * slots <= 4 * n_tets)
+                        .then(|| self.tri.rereference(c, &hot, current))
+                        .flatten()
+                        .is_some()
+                }
+                _ => false,
+            };
+            if partial {
+                self.stats.partial_renewals += 1;
+                self.reset_rent();
+            } else {
+                let reference: Vec<Vec3> = (0..pos.len()).map(current).collect();
+                self.renew_certificate(reference);
+            }
         }
         check
     }

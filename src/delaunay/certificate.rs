@@ -62,6 +62,24 @@ pub enum Scan {
 }
 
 impl Certificate {
+    /// The nodes whose displacement `delta` (as [`Certificate::select`] leaves it) reaches the smallest
+    /// tolerance of their tetrahedra (the hot nodes: the only ones that make a selection look at a
+    /// tetrahedron), and how many vertex slots of tetrahedra they have together.
+    pub fn hot_nodes(&self, delta: &[f64]) -> (Vec<u32>, usize) {
+        let mut hot = Vec::new();
+        let mut slots = 0;
+        if self.nmin.len() != delta.len() || self.inc_start.len() != delta.len() + 1 {
+            return (hot, usize::MAX);
+        }
+        for (i, (&d, &m)) in delta.iter().zip(&self.nmin).enumerate() {
+            if d >= m as f64 {
+                hot.push(i as u32);
+                slots += (self.inc_start[i + 1] - self.inc_start[i]) as usize;
+            }
+        }
+        (hot, slots)
+    }
+
     /// The predicates the current positions do not spare, into `out`: `(t, k)` with `k = 4` for the
     /// orientation of `t`, each face once (from the smaller of its two tetrahedra; in no particular order,
     /// and on an inconsistent complex possibly more than once).
@@ -304,19 +322,22 @@ impl PeriodicDelaunay {
                 if written_later(t, self.adjacent[t][k].0) {
                     continue;
                 }
-                let x = match self.opposite(t, k) {
-                    Some(e) => match frame.insphere_tolerance([rv[0], rv[1], rv[2], rv[3], e], top)
-                    {
-                        Some((-1, x)) => down(x),
-                        _ => 0.0,
-                    },
-                    None => 0.0,
-                };
-                c.tol[t][k] = x;
                 let (u, sh) = self.adjacent[t][k];
                 let back = [-sh[0], -sh[1], -sh[2]];
-                if let Some(j) = (0..4).find(|&j| self.adjacent[u as usize][j] == (t as u32, back))
-                {
+                let j = self
+                    .adjacent
+                    .get(u as usize)
+                    .and_then(|a| (0..4).find(|&j| a[j] == (t as u32, back)));
+                // Every face from the larger of its two tetrahedra (its five points in that one's
+                // order; the rounding of the enclosure depends on it), whichever of them is being
+                // recertified: a certificate's tolerances do not depend on the order of its
+                // recertifications, and a partial renewal equals a whole one at the same reference.
+                let x = match j {
+                    Some(j) if (u as usize) > t => self.face_tolerance(&frame, u as usize, j, top),
+                    _ => self.face_tolerance(&frame, t, k, top),
+                };
+                c.tol[t][k] = x;
+                if let Some(j) = j {
                     c.tol[u as usize][j] = x;
                 }
             }
@@ -381,6 +402,59 @@ impl PeriodicDelaunay {
                     next[i] += 1;
                 }
             }
+        }
+    }
+
+    /// Moves the reference of the nodes `nodes` to `at(i)` and recertifies their tetrahedra (every
+    /// predicate with one of them among its points is a predicate of one of their tetrahedra: the
+    /// orientations and faces of those tetrahedra, a face from the side where the node is a vertex).
+    /// The others keep their reference and tolerances. A tolerance is a statement about the
+    /// reference positions of its own points only, so a certificate whose nodes have references from
+    /// different times is as sound as one renewed at once. Returns the tetrahedra recertified, or
+    /// `None` (nothing changed) when the certificate's incidence is not that of this triangulation.
+    pub fn rereference(
+        &self,
+        c: &mut Certificate,
+        nodes: &[u32],
+        at: impl Fn(usize) -> Vec3,
+    ) -> Option<usize> {
+        let n = c.reference.len();
+        if c.inc_start.len() != n + 1 || c.tol.len() != self.tets.len() || n != self.n {
+            return None;
+        }
+        let mut slots: Vec<u32> = Vec::new();
+        for &i in nodes {
+            let i = i as usize;
+            if i >= n {
+                return None;
+            }
+            slots.extend_from_slice(&c.inc[c.inc_start[i] as usize..c.inc_start[i + 1] as usize]);
+        }
+        for &i in nodes {
+            c.reference[i as usize] = at(i as usize);
+        }
+        slots.sort_unstable();
+        slots.dedup();
+        self.recertify(c, &slots);
+        Some(slots.len())
+    }
+
+    /// The tolerance of face `k` of `t` at `frame`'s positions, as [`Certificate::tol`] stores it.
+    fn face_tolerance(
+        &self,
+        frame: &super::predicates::Frame,
+        t: usize,
+        k: usize,
+        top: f64,
+    ) -> f32 {
+        let v = self.tets[t];
+        let rv = [v[1], v[0], v[2], v[3]];
+        match self.opposite(t, k) {
+            Some(e) => match frame.insphere_tolerance([rv[0], rv[1], rv[2], rv[3], e], top) {
+                Some((-1, x)) => down(x),
+                _ => 0.0,
+            },
+            None => 0.0,
         }
     }
 

@@ -447,6 +447,7 @@ impl Frame {
     /// The gradient enclosures of [`Frame::orient3d_tolerance`] (4 points) and
     /// [`Frame::insphere_tolerance`] (5 points) over the `skin` box, as `(value, error bound)` per
     /// coordinate: every placement's exact gradient is within the bound of the value (for tests).
+    #[cfg(test)]
     pub(crate) fn gradient_enclosure(&self, p: &[Image], skin: f64) -> Vec<[(f64, f64); 3]> {
         let g = match p.len() {
             4 => self

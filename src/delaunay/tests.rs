@@ -1383,6 +1383,45 @@ fn certificate_tolerances_hold_at_the_adversarial_corner() {
     eprintln!("{checked} adversarial corners");
 }
 
+/// Renewing the certificate of some nodes only (`rereference`: their references moved, their
+/// tetrahedra recertified) gives exactly the certificate computed from scratch at the mixed reference
+/// (the moved nodes at their new positions, the others at their old ones): every tolerance, minimum
+/// and incidence list equal. So the partial renewal is as sound as a whole one.
+#[test]
+fn rereferencing_some_nodes_equals_a_certificate_of_the_mixed_reference() {
+    let (lat, lb, _) = lattice(6, 6, 2, 1);
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let pts = jitter(&lat, lb, 0.05, &mut rng);
+    let t = PeriodicDelaunay::build(&pts, lb).unwrap();
+    let mut c = t.certificate(pts.clone());
+    let mut mixed = pts.clone();
+    for round in 0..3 {
+        let nodes: Vec<u32> = (0..pts.len() as u32)
+            .filter(|_| rng.random_bool(0.1))
+            .collect();
+        let moved: Vec<Vec3> = mixed
+            .iter()
+            .map(|p| p.map(|x| x + rng.random_range(-0.003..0.003)))
+            .collect();
+        let recertified = t.rereference(&mut c, &nodes, |i| moved[i]).unwrap();
+        for &i in &nodes {
+            mixed[i as usize] = moved[i as usize];
+        }
+        assert!(recertified > 0 && recertified < t.tetrahedra().len());
+        let fresh = t.certificate(mixed.clone());
+        assert!(
+            c == fresh,
+            "round {round}: the rereferenced certificate differs"
+        );
+    }
+    // A node out of range changes nothing.
+    let before = c.clone();
+    assert!(t
+        .rereference(&mut c, &[pts.len() as u32], |i| pts[i])
+        .is_none());
+    assert!(c == before);
+}
+
 /// The tolerance is not wildly pessimistic: a predicate whose sign flips when its points move by `x`
 /// at a random corner has a tolerance below `x` (trivially) and, for most, above `x / 1000`.
 #[test]
