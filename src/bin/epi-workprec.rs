@@ -341,8 +341,9 @@ fn real_main() -> Result<(), String> {
             ("capped_euler", fixed(&[3e-3, 1e-3, 3e-4, 1e-4])),
         ]
     };
-    // `--fine`: halvings of the fixed steps down to 0.001/1024 (Euler, Heun; RK4, four evaluations a
-    // step for the same first order, to 0.001/256) and tighter tolerances, for the 1e-5 targets.
+    // `--fine`: halvings of the fixed steps down to 0.001/1024 (Euler, Heun; Euler to 0.001/2048 on the
+    // renewing scene; RK4, four evaluations a step for the same first order, to 0.001/256) and tighter
+    // tolerances, for the 1e-5 targets.
     let plans: Vec<(&'static str, Vec<f64>)> = if fine {
         let halvings = |from: f64, to_div: f64| {
             let mut v = Vec::new();
@@ -358,6 +359,8 @@ fn real_main() -> Result<(), String> {
             .map(|(name, mut knobs)| {
                 let last = *knobs.last().expect("every plan has runs");
                 knobs.extend(match name {
+                    // With events, Euler one halving further: the max error's 1e-5.
+                    "euler" if renewing => halvings(last, 2048.0),
                     "euler" | "heun" => halvings(last, 1024.0),
                     "rk4" => halvings(last, 256.0),
                     "bs32" => vec![3e-6, 1e-6],
