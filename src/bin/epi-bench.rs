@@ -371,11 +371,13 @@ fn step_regime(m: &mut Model, b: &Budget, what: &str) -> Result<(), String> {
     );
     let cs = m.connectivity().check_stats();
     println!(
-        "  skin certificate: the model's {} checks tested {:.1}% of the predicates exactly, {} renewals; \
-         {} looked at no tetrahedron, {} only at those of the nodes that moved; {} moves halved",
+        "  skin certificate: the model's {} checks tested {:.1}% of the predicates exactly, {} renewals \
+         (and {} of the hot nodes only); {} looked at no tetrahedron, {} only at those of the nodes that \
+         moved; {} moves halved",
         cs.checks - cs0.checks,
         100.0 * (cs.tested - cs0.tested) as f64 / (cs.total - cs0.total).max(1) as f64,
         cs.renewals - cs0.renewals,
+        cs.partial_renewals - cs0.partial_renewals,
         cs.untouched - cs0.untouched,
         cs.local - cs0.local,
         cs.halved - cs0.halved
