@@ -120,6 +120,29 @@ enum Check {
     Invalid,
 }
 
+/// The sorted union of two lists of edges (each sorted here first if it is not).
+fn merge_sorted(mut a: Vec<PeriodicEdge>, mut b: Vec<PeriodicEdge>) -> Vec<PeriodicEdge> {
+    for v in [&mut a, &mut b] {
+        if !v.is_sorted() {
+            v.sort_unstable();
+        }
+    }
+    let mut out = Vec::with_capacity(a.len() + b.len());
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() && j < b.len() {
+        if a[i] <= b[j] {
+            out.push(a[i]);
+            i += 1;
+        } else {
+            out.push(b[j]);
+            j += 1;
+        }
+    }
+    out.extend_from_slice(&a[i..]);
+    out.extend_from_slice(&b[j..]);
+    out
+}
+
 /// Maps a triangulation error to the engine's error, keeping its message.
 fn geometry_error(e: DelaunayError) -> Error {
     match e {
@@ -658,12 +681,19 @@ impl Connectivity {
             }
             self.edges
                 .retain(|e| !(is_cell[e.i as usize] && is_cell[e.j as usize]));
-            self.edges.extend(c.conn.edges.iter().map(|e| PeriodicEdge {
-                i: c.index[e.i as usize],
-                j: c.index[e.j as usize],
-                shift: e.shift,
-            }));
-            self.edges.sort_unstable();
+            let cell_edges: Vec<PeriodicEdge> = c
+                .conn
+                .edges
+                .iter()
+                .map(|e| PeriodicEdge {
+                    i: c.index[e.i as usize],
+                    j: c.index[e.j as usize],
+                    shift: e.shift,
+                })
+                .collect();
+            // Both lists are sorted but for rare reorderings (the index map is increasing; the wrap
+            // shifts can reorder edges between one pair of nodes): merged, not sorted whole.
+            self.edges = merge_sorted(std::mem::take(&mut self.edges), cell_edges);
         }
         self.surface.clear();
         if let Some(c) = &self.cells {
@@ -1013,6 +1043,29 @@ mod tests {
 
     /// The surface a repair patches (the sides of the tetrahedra it changed recomputed, the others
     /// kept) is the surface recomputed from every tetrahedron, triangle for triangle and in order.
+    /// The merge of the edge lists equals sorting their concatenation, sorted or not on input.
+    #[test]
+    fn merged_edge_lists_equal_the_sorted_concatenation() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let mut edge = || PeriodicEdge {
+            i: rng.random_range(0..20),
+            j: rng.random_range(20..40),
+            shift: [rng.random_range(-1..2), rng.random_range(-1..2)],
+        };
+        for sorted in [true, false] {
+            let mut a: Vec<PeriodicEdge> = (0..50).map(|_| edge()).collect();
+            let mut b: Vec<PeriodicEdge> = (0..30).map(|_| edge()).collect();
+            if sorted {
+                a.sort_unstable();
+                b.sort_unstable();
+            }
+            let mut want = [a.clone(), b.clone()].concat();
+            want.sort_unstable();
+            assert_eq!(merge_sorted(a, b), want);
+        }
+    }
+
     #[test]
     fn surface_patched_after_repairs_equals_the_surface_recomputed() {
         let size = LatticeSize {
