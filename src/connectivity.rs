@@ -123,7 +123,7 @@ enum Check {
 /// The sorted union of two lists of edges (each sorted here first if it is not).
 fn merge_sorted(mut a: Vec<PeriodicEdge>, mut b: Vec<PeriodicEdge>) -> Vec<PeriodicEdge> {
     for v in [&mut a, &mut b] {
-        if !v.is_sorted() {
+        if !v.windows(2).all(|w| w[0] <= w[1]) {
             v.sort_unstable();
         }
     }
