@@ -127,20 +127,7 @@ fn merge_sorted(mut a: Vec<PeriodicEdge>, mut b: Vec<PeriodicEdge>) -> Vec<Perio
             v.sort_unstable();
         }
     }
-    let mut out = Vec::with_capacity(a.len() + b.len());
-    let (mut i, mut j) = (0, 0);
-    while i < a.len() && j < b.len() {
-        if a[i] <= b[j] {
-            out.push(a[i]);
-            i += 1;
-        } else {
-            out.push(b[j]);
-            j += 1;
-        }
-    }
-    out.extend_from_slice(&a[i..]);
-    out.extend_from_slice(&b[j..]);
-    out
+    crate::delaunay::merge(a, b)
 }
 
 /// Maps a triangulation error to the engine's error, keeping its message.

@@ -53,6 +53,7 @@ use crate::geometry::{PeriodicBox, PeriodicEdge, PeriodicTriangle, Vec3};
 pub use certificate::{Certificate, Scan};
 pub use incremental::Refused;
 pub use predicates::Image;
+pub(crate) use repair::merge;
 pub use repair::Repair;
 use std::fmt;
 pub use update::{RebuildReason, UpdateOutcome};

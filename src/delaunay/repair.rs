@@ -289,8 +289,9 @@ fn move_slot(mesh: &mut Mesh<'_>, from: u32, to: u32) {
     }
 }
 
-/// Merges two sorted, disjoint edge lists.
-fn merge(a: Vec<Edge>, b: Vec<Edge>) -> Vec<Edge> {
+/// Merges two sorted lists into one sorted list (the edge lists of a repair, of the two
+/// triangulations of `cell_triangulation`).
+pub(crate) fn merge<T: Ord + Copy>(a: Vec<T>, b: Vec<T>) -> Vec<T> {
     let mut out = Vec::with_capacity(a.len() + b.len());
     let (mut i, mut j) = (0, 0);
     while i < a.len() && j < b.len() {
