@@ -743,7 +743,10 @@ impl Connectivity {
     /// as much as it does: the rent-or-buy rule; the tetrahedra their selections looked at count too,
     /// `LOOKS_PER_TEST` of them as one test, so that slow motion that keeps every test spared but makes
     /// each selection look at many tetrahedra renews too) and at least 4 checks have passed (so that
-    /// motion too fast for any certificate does not renew every other step).
+    /// motion too fast for any certificate does not renew every other step). A renewal so due renews
+    /// only the hot nodes (those whose displacement reaches the smallest tolerance of their
+    /// tetrahedra) and their tetrahedra when those hold at most `1 / PARTIAL_SHARE` of the vertex
+    /// slots (`PeriodicDelaunay::rereference`; as sound as a whole renewal).
     fn check(&mut self, pos: &[Vec3]) -> Check {
         if pos.len() != self.wrap_shift.len() {
             return Check::Invalid;
@@ -1028,8 +1031,6 @@ mod tests {
     use super::*;
     use crate::{new_lattice, LatticeSize, Model, Params};
 
-    /// The surface a repair patches (the sides of the tetrahedra it changed recomputed, the others
-    /// kept) is the surface recomputed from every tetrahedron, triangle for triangle and in order.
     /// The merge of the edge lists equals sorting their concatenation, sorted or not on input.
     #[test]
     fn merged_edge_lists_equal_the_sorted_concatenation() {
@@ -1053,6 +1054,8 @@ mod tests {
         }
     }
 
+    /// The surface a repair patches (the sides of the tetrahedra it changed recomputed, the others
+    /// kept) is the surface recomputed from every tetrahedron, triangle for triangle and in order.
     #[test]
     fn surface_patched_after_repairs_equals_the_surface_recomputed() {
         let size = LatticeSize {
