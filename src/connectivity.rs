@@ -814,7 +814,7 @@ impl Connectivity {
             let partial = match self.cert.as_mut() {
                 Some(c) if c.tol.len() == n_tets => {
                     let (hot, slots) = c.hot_nodes(&self.scratch.0);
-                    (!hot.is_empty() && PARTIAL_SHARE * slots <= 4 * n_tets)
+                    (!hot.is_empty() && PARTIAL_SHARE.saturating_mul(slots) <= 4 * n_tets)
                         .then(|| self.tri.rereference(c, &hot, current))
                         .flatten()
                         .is_some()
