@@ -4,7 +4,7 @@
 # tolerance, down to where the 1e-5 targets are reached or the finest run stops:
 #   - the relaxation scene (no turnover, 0.5 h): out/workprec-fine (about 15 min of one core);
 #   - the renewing scene's deformable variant (divisions and deaths, 1 h): out/workprec-renewing-fine
-#     (about 50 min).
+#     (about 55 min).
 # Each folder gets workprec.csv and workprec.png; each run prints its table (README, "Time-stepping
 # methods"; BENCHMARKS.md has the printouts). With --quick, the smoke version of both (seconds).
 #
