@@ -40,6 +40,21 @@ fi
 # Always ask cargo: a no-op when the release build is up to date, and never a stale library under test.
 cargo build --release --locked --lib --bin epithelium
 
+# The README's main command, as the README writes it (checked there), shortened to one realisation of
+# 0.1 h into target/: it must run the program and write the figure it names.
+main='cargo run --release -- run scenes/relaxation.toml --out out/relaxation'
+if ! grep -qF "$main" README.md; then
+  echo "scripts/test.sh: the README no longer gives the main command \`$main\`: update this check" >&2
+  exit 1
+fi
+echo "scripts/test.sh: the README's main command, shortened (one realisation of 0.1 h, into target/readme-main)"
+rm -rf target/readme-main
+cargo run --release --locked --quiet -- run scenes/relaxation.toml --out target/readme-main --realisations 1 --duration 0.1
+if [ ! -s target/readme-main/curvature.png ]; then
+  echo "scripts/test.sh: the main command wrote no curvature.png" >&2
+  exit 1
+fi
+
 # Issue 6's 1000 h hard case in full (10^6 steps; about a minute in the release build): the exact lattice
 # stays flat and at rest within 1e-9 CD. Exits non-zero when a bound is broken.
 echo "scripts/test.sh: the exact lattice at rest for 1000 h (examples/lattice_at_rest, release build)"
