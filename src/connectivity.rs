@@ -812,13 +812,14 @@ impl Connectivity {
             // When the nodes that make the selections look (the hot ones) have few tetrahedra, only
             // theirs are renewed (their references moved to the current positions); else everything.
             let partial = match self.cert.as_mut() {
-                Some(c) if c.tol.len() == n_tets => {
-                    let (hot, slots) = c.hot_nodes(&self.scratch.0);
-                    (!hot.is_empty() && PARTIAL_SHARE.saturating_mul(slots) <= 4 * n_tets)
-                        .then(|| self.tri.rereference(c, &hot, current))
-                        .flatten()
-                        .is_some()
-                }
+                Some(c) if c.tol.len() == n_tets => match c.hot_nodes(&self.scratch.0) {
+                    Some((hot, slots))
+                        if !hot.is_empty() && PARTIAL_SHARE * slots <= 4 * n_tets =>
+                    {
+                        self.tri.rereference(c, &hot, current).is_some()
+                    }
+                    _ => false,
+                },
                 _ => false,
             };
             if partial {

@@ -64,20 +64,21 @@ pub enum Scan {
 impl Certificate {
     /// The nodes whose displacement `delta` (as [`Certificate::select`] leaves it) reaches the smallest
     /// tolerance of their tetrahedra (the hot nodes: the only ones that make a selection look at a
-    /// tetrahedron), and how many vertex slots of tetrahedra they have together.
-    pub fn hot_nodes(&self, delta: &[f64]) -> (Vec<u32>, usize) {
+    /// tetrahedron), and how many vertex slots of tetrahedra they have together; `None` when `delta`
+    /// is not one displacement per node of this certificate.
+    pub fn hot_nodes(&self, delta: &[f64]) -> Option<(Vec<u32>, usize)> {
+        if self.nmin.len() != delta.len() || self.inc_start.len() != delta.len() + 1 {
+            return None;
+        }
         let mut hot = Vec::new();
         let mut slots = 0;
-        if self.nmin.len() != delta.len() || self.inc_start.len() != delta.len() + 1 {
-            return (hot, usize::MAX);
-        }
         for (i, (&d, &m)) in delta.iter().zip(&self.nmin).enumerate() {
             if d >= m as f64 {
                 hot.push(i as u32);
                 slots += (self.inc_start[i + 1] - self.inc_start[i]) as usize;
             }
         }
-        (hot, slots)
+        Some((hot, slots))
     }
 
     /// The predicates the current positions do not spare, into `out`: `(t, k)` with `k = 4` for the

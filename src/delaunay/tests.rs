@@ -1157,6 +1157,38 @@ fn jitter(pts: &[Vec3], b: PeriodicBox, amp: f64, rng: &mut ChaCha8Rng) -> Vec<V
         .collect()
 }
 
+/// The certified predicates of a triangulation: for every tetrahedron `t` and `k` in 0..5 with a
+/// nonzero tolerance, `(t, k, points)` (`k = 4`: the orientation's four points; else face `k`'s five,
+/// the far vertex last), in the order the certificate evaluates them.
+fn certified_predicates(t: &PeriodicDelaunay, c: &Certificate) -> Vec<(usize, usize, Vec<Image>)> {
+    let mut out = Vec::new();
+    for (ti, v) in t.tetrahedra().iter().enumerate() {
+        let rv = [v[1], v[0], v[2], v[3]];
+        for k in 0..5 {
+            if c.tol[ti][k] == 0.0 {
+                continue;
+            }
+            let pts: Vec<Image> = if k == 4 {
+                rv.to_vec()
+            } else {
+                vec![rv[0], rv[1], rv[2], rv[3], t.opposite(ti, k).unwrap()]
+            };
+            out.push((ti, k, pts));
+        }
+    }
+    out
+}
+
+/// The exact sign of a predicate of [`certified_predicates`]: `orient3d` of four points, `insphere` of
+/// five.
+fn exact_sign(f: &Frame, q: &[Image]) -> i32 {
+    if q.len() == 4 {
+        f.orient3d([q[0], q[1], q[2], q[3]])
+    } else {
+        f.insphere([q[0], q[1], q[2], q[3], q[4]])
+    }
+}
+
 /// Every tolerance of a certificate is honoured: moving the points of a certified predicate to random
 /// corners of their tolerance box (each coordinate +-tol, the extreme placements) never changes its exact
 /// sign. On random points and on a perturbed lattice (near-degenerate), where most tolerances are a
@@ -1179,39 +1211,26 @@ fn certificate_tolerances_are_honoured_at_the_corners_of_their_boxes() {
         );
         let mut f = t.frame(pts.clone());
         let mut checked = 0;
-        for (ti, v) in t.tetrahedra().iter().enumerate() {
-            let rv = [v[1], v[0], v[2], v[3]];
-            for k in 0..5 {
-                let tol = c.tol[ti][k] as f64;
-                if tol == 0.0 {
-                    continue;
+        for (ti, k, q) in certified_predicates(&t, &c) {
+            let tol = c.tol[ti][k] as f64;
+            let nodes: Vec<u32> = q.iter().map(|x| x.0).collect();
+            for _ in 0..4 {
+                for &nd in &nodes {
+                    let p = pts[nd as usize];
+                    f.base[nd as usize] = [0, 1, 2].map(|d| {
+                        p[d] + if rng.random_bool(0.5) { tol } else { -tol } * (1.0 - 1e-9)
+                    });
                 }
-                let pts5: Vec<Image> = if k == 4 {
-                    rv.to_vec()
-                } else {
-                    let e = t.opposite(ti, k).unwrap();
-                    vec![rv[0], rv[1], rv[2], rv[3], e]
-                };
-                let nodes: Vec<u32> = pts5.iter().map(|x| x.0).collect();
-                for _ in 0..4 {
-                    for &nd in &nodes {
-                        let p = pts[nd as usize];
-                        f.base[nd as usize] = [0, 1, 2].map(|d| {
-                            p[d] + if rng.random_bool(0.5) { tol } else { -tol } * (1.0 - 1e-9)
-                        });
-                    }
-                    let sign = if k == 4 {
-                        f.orient3d([pts5[0], pts5[1], pts5[2], pts5[3]])
-                    } else {
-                        f.insphere([pts5[0], pts5[1], pts5[2], pts5[3], pts5[4]])
-                    };
-                    let want = if k == 4 { 1 } else { -1 };
-                    assert_eq!(sign, want, "tetrahedron {ti} predicate {k} tolerance {tol}");
-                    for &nd in &nodes {
-                        f.base[nd as usize] = pts[nd as usize];
-                    }
-                    checked += 1;
+                let want = if k == 4 { 1 } else { -1 };
+                assert_eq!(
+                    exact_sign(&f, &q),
+                    want,
+                    "tetrahedron {ti} predicate {k} tolerance {tol}"
+                );
+                for &nd in &nodes {
+                    f.base[nd as usize] = pts[nd as usize];
                 }
+                checked += 1;
             }
         }
         eprintln!(
@@ -1220,28 +1239,6 @@ fn certificate_tolerances_are_honoured_at_the_corners_of_their_boxes() {
             c.top
         );
     }
-}
-
-/// The certified predicates of a triangulation: for every tetrahedron `t` and `k` in 0..5 with a
-/// nonzero tolerance, `(t, k, points)` (`k = 4`: the orientation's four points; else face `k`'s five,
-/// the far vertex last), in the order the certificate evaluates them.
-fn certified_predicates(t: &PeriodicDelaunay, c: &Certificate) -> Vec<(usize, usize, Vec<Image>)> {
-    let mut out = Vec::new();
-    for (ti, v) in t.tetrahedra().iter().enumerate() {
-        let rv = [v[1], v[0], v[2], v[3]];
-        for k in 0..5 {
-            if c.tol[ti][k] == 0.0 {
-                continue;
-            }
-            let pts: Vec<Image> = if k == 4 {
-                rv.to_vec()
-            } else {
-                vec![rv[0], rv[1], rv[2], rv[3], t.opposite(ti, k).unwrap()]
-            };
-            out.push((ti, k, pts));
-        }
-    }
-    out
 }
 
 /// `orient3d` (4 points) or `insphere` (5) in plain floating point on coordinates, by nalgebra's
@@ -1364,13 +1361,9 @@ fn certificate_tolerances_hold_at_the_adversarial_corner() {
                     f.base[nd as usize] =
                         [0, 1, 2].map(|d| p[d] - want * gn[d].signum() * tol * (1.0 - 1e-9));
                 }
-                let sign = if k == 4 {
-                    f.orient3d([q[0], q[1], q[2], q[3]])
-                } else {
-                    f.insphere([q[0], q[1], q[2], q[3], q[4]])
-                };
                 assert_eq!(
-                    sign as f64, want,
+                    exact_sign(&f, &q) as f64,
+                    want,
                     "tetrahedron {ti} predicate {k} tolerance {tol}"
                 );
                 for &nd in by_node.keys() {
