@@ -48,14 +48,8 @@ fn back_entry(
     k: usize,
     old: (u32, Offset),
 ) -> Option<usize> {
-    let face = FACE[k].map(|m| minus(w[m], su));
-    let j = (0..4).find(|&j| !face.contains(&mesh.tets[u as usize][j]))?;
+    let j = mesh.face_entry(u, su, FACE[k].map(|m| w[m]))?;
     (mesh.adj[u as usize][j] == old).then_some(j)
-}
-
-#[inline]
-fn minus(p: Image, s: Offset) -> Image {
-    (p.0, [p.1[0] - s[0], p.1[1] - s[1], p.1[2] - s[2]])
 }
 
 /// The `idx`-th slot for a new tetrahedron: a freed one while they last, then a new one; saved.

@@ -425,11 +425,18 @@ impl Mesh<'_> {
         Ok(self.f.sos_tiebreak(q) > 0)
     }
 
+    /// The local index in `x` of its face `face - sigma` (`face` in another tetrahedron's frame,
+    /// `sigma` the shift of `x` into it): the vertex of `x` not on the face. `None` when all four are
+    /// on it (an inconsistent complex).
+    pub(super) fn face_entry(&self, x: u32, sigma: Offset, face: [Image; 3]) -> Option<usize> {
+        let fx = face.map(|p| minus(p, sigma));
+        (0..4).find(|&j| !fx.contains(&self.tets[x as usize][j]))
+    }
+
     /// Points the neighbour `x` (in whose frame the new tetrahedron's face is `face - sigma`) back at
     /// the new tetrahedron `slot`.
     fn set_back(&mut self, x: u32, sigma: Offset, face: [Image; 3], slot: u32) {
-        let fx = face.map(|p| minus(p, sigma));
-        match (0..4).find(|&j| !fx.contains(&self.tets[x as usize][j])) {
+        match self.face_entry(x, sigma, face) {
             Some(j) => {
                 self.save(x);
                 self.adj[x as usize][j] = (slot, [-sigma[0], -sigma[1], -sigma[2]])
