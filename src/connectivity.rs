@@ -48,6 +48,34 @@ pub struct Connectivity {
     /// Identifies the current `edges` and `surface`: new (never used before in the process) whenever
     /// they are recomputed, kept by a clone. Force plans made from them are valid while it is unchanged.
     generation: u64,
+    /// The self-audit, when on ([`Connectivity::set_audit`]).
+    audit: Option<Box<Audit>>,
+}
+
+/// What the self-audit of a connectivity found: see [`Connectivity::set_audit`].
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Audit {
+    /// Checks whose selection was compared with testing every predicate.
+    pub checks: u64,
+    /// Refreshes after which the triangulation was validated (`PeriodicDelaunay::validate`), and event
+    /// updates after which its adjacency was (`PeriodicDelaunay::validate_adjacency`).
+    pub validations: u64,
+    /// How many disagreements or failed validations there were.
+    pub findings: u64,
+    /// The first eight of them, described.
+    pub messages: Vec<String>,
+}
+
+/// How many findings an [`Audit`] describes (it counts them all).
+const AUDIT_MESSAGES: usize = 8;
+
+impl Audit {
+    fn record(&mut self, what: String) {
+        self.findings += 1;
+        if self.messages.len() < AUDIT_MESSAGES {
+            self.messages.push(what);
+        }
+    }
 }
 
 /// The option `cell_triangulation`: a second triangulation, of the cells alone (no ghosts), maintained
@@ -193,6 +221,7 @@ impl Connectivity {
             stats: CheckStats::default(),
             cells: None,
             generation: 0,
+            audit: None,
         };
         c.resurface(kinds, None);
         c.reframe();
@@ -215,10 +244,82 @@ impl Connectivity {
             self.reframe();
             return Ok(());
         }
-        let c = CellsSurface::build(pos, kinds, self.tri.periodic_box(), z_gap)?;
+        let mut c = CellsSurface::build(pos, kinds, self.tri.periodic_box(), z_gap)?;
+        c.conn.set_audit(self.audit.is_some());
         self.cells = Some(Box::new(c));
         self.reframe();
         Ok(())
+    }
+
+    /// Switches the self-audit on (a fresh, empty record) or off. On, every check also tests every
+    /// predicate and compares the outcome with that of the certificate's selection (the same verdict and
+    /// the same failing faces), every refresh ends by validating the triangulation at the positions
+    /// (`PeriodicDelaunay::validate`: exact Delaunay, stored adjacency, topology), and every update
+    /// through events validates the adjacency; the cells-only triangulation, when on, is audited too.
+    /// What disagrees is recorded ([`Connectivity::audit`]), never acted on: the audit only watches.
+    /// It costs a full test and a validation per step: for tests and debugging, off by default.
+    pub fn set_audit(&mut self, on: bool) {
+        self.audit = on.then(Box::default);
+        if let Some(c) = self.cells.as_mut() {
+            c.conn.set_audit(on);
+        }
+    }
+
+    /// The self-audit's record, with the cells-only triangulation's findings added (its messages
+    /// prefixed `cells:`), or `None` when the audit is off.
+    pub fn audit(&self) -> Option<Audit> {
+        let mut a = (**self.audit.as_ref()?).clone();
+        if let Some(b) = self.cells.as_ref().and_then(|c| c.conn.audit()) {
+            a.checks += b.checks;
+            a.validations += b.validations;
+            a.findings += b.findings;
+            for m in b.messages {
+                if a.messages.len() < AUDIT_MESSAGES {
+                    a.messages.push(format!("cells: {m}"));
+                }
+            }
+        }
+        Some(a)
+    }
+
+    /// Carries the audit of `old` (a connectivity this one replaces, as a rebuild does) over: on here
+    /// when it was on there, with its record so far (the cells-only triangulation's included).
+    pub(crate) fn adopt_audit(&mut self, old: &Connectivity) {
+        if let Some(a) = old.audit() {
+            self.set_audit(true);
+            self.audit = Some(Box::new(a));
+        }
+    }
+
+    /// With the audit on: validates the triangulation at the stored positions `pos` (`Some`), or its
+    /// adjacency alone (`None`), and records a failure as found `after {when}`.
+    fn audit_validate(&mut self, pos: Option<&[Vec3]>, when: &str) {
+        if self.audit.is_none() {
+            return;
+        }
+        let r = match pos {
+            Some(pos) if pos.len() == self.wrap_shift.len() => {
+                let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
+                let at: Vec<Vec3> = pos
+                    .iter()
+                    .zip(&self.wrap_shift)
+                    .map(|(p, s)| [p[0] - s[0] as f64 * lx, p[1] - s[1] as f64 * ly, p[2]])
+                    .collect();
+                self.tri.validate(&at)
+            }
+            Some(pos) => Err(format!(
+                "{} positions for {} nodes",
+                pos.len(),
+                self.wrap_shift.len()
+            )),
+            None => self.tri.validate_adjacency(),
+        };
+        if let (Some(a), Err(e)) = (self.audit.as_mut(), &r) {
+            a.record(format!("after {when}: {e}"));
+        }
+        if let Some(a) = self.audit.as_mut() {
+            a.validations += 1;
+        }
     }
 
     /// Whether the cell-cell edges and `S^E` come from the triangulation of the cells alone (option
@@ -258,8 +359,12 @@ impl Connectivity {
             }
         } else {
             let rebuilds = c.rebuilds + 1;
-            **c = CellsSurface::build(pos, kinds, bbox, c.z_gap)?;
+            let fresh = CellsSurface::build(pos, kinds, bbox, c.z_gap)?;
+            let audit = c.conn.audit.take();
+            **c = fresh;
             c.rebuilds = rebuilds;
+            // The audit's record carries over to the rebuilt triangulation.
+            c.conn.audit = audit;
         }
         self.reframe();
         Ok(())
@@ -271,6 +376,7 @@ impl Connectivity {
     /// no flip removes), repaired or rebuilt by the triangulation's `update`. On error nothing changes.
     pub fn refresh(&mut self, pos: &[Vec3], kinds: &[Kind]) -> Result<UpdateOutcome> {
         let outcome = self.refresh_all_nodes(pos, kinds)?;
+        self.audit_validate(Some(pos), "a refresh");
         self.sync_cells(pos, kinds, true)?;
         Ok(outcome)
     }
@@ -401,6 +507,7 @@ impl Connectivity {
         let r = self.follow(parents, &sources, removed, pos, kinds);
         self.cells = cells;
         r?;
+        self.audit_validate(None, "following events");
         // The cells-only triangulation follows the same events (its nodes are the non-ghost ones in
         // order, the daughters are cells); rebuilt only if that is refused.
         if self
@@ -794,6 +901,15 @@ impl Connectivity {
         // Every item is tested: orientations, and faces from the smaller of their two tetrahedra.
         let tested = items.len();
         let check = self.test(items.iter().copied());
+        if self.audit.is_some() {
+            let finding = self.audit_finding(&check);
+            if let Some(a) = self.audit.as_mut() {
+                a.checks += 1;
+                if let Some(m) = finding {
+                    a.record(m);
+                }
+            }
+        }
         self.scratch.2 = items;
         self.stats.checks += 1;
         self.stats.tested += tested as u64;
@@ -831,6 +947,32 @@ impl Connectivity {
             }
         }
         check
+    }
+
+    /// For the audit: tests every predicate and describes the disagreement with `selected`, the outcome
+    /// of the selection's tests, if there is one.
+    fn audit_finding(&self, selected: &Check) -> Option<String> {
+        let n_t = self.tri.tetrahedra().len() as u32;
+        let all = (0..n_t).flat_map(|t| (0..5u8).map(move |k| (t, k)));
+        let full = self.test(all);
+        let agree = match (selected, &full) {
+            (Check::Delaunay, Check::Delaunay) | (Check::Invalid, Check::Invalid) => true,
+            (Check::Fails(a), Check::Fails(b)) => a == b,
+            _ => false,
+        };
+        let describe = |c: &Check| match c {
+            Check::Delaunay => "Delaunay".to_string(),
+            Check::Invalid => "invalid".to_string(),
+            Check::Fails(f) => format!("failing faces {f:?}"),
+        };
+        (!agree).then(|| {
+            format!(
+                "check {}: the selection found {}, every predicate {}",
+                self.stats.checks,
+                describe(selected),
+                describe(&full)
+            )
+        })
     }
 
     /// Counters of the checks made since the connectivity was built.
@@ -1032,6 +1174,111 @@ mod tests {
     use super::*;
     use crate::{new_lattice, LatticeSize, Model, Params};
 
+    /// The `[8,10,2,1]` lattice with every coordinate perturbed by up to `perturb`, seed 5.
+    fn lattice_8_10_2_1(perturb: f64) -> crate::Tissue {
+        let size = LatticeSize {
+            nx: 8,
+            ny: 10,
+            nz: 2,
+            ng: 1,
+        };
+        new_lattice(size, [perturb; 3], Params::default(), 5).unwrap()
+    }
+
+    /// The self-audit watches without acting, and sees what it is there to see: a certificate made
+    /// stale by hand (its reference moved to the new positions, its tolerances not recomputed, as a
+    /// forgotten recertification would leave it) spares faces that fail, and the audit records the
+    /// disagreement; a correct connectivity through the same moves records none.
+    #[test]
+    fn the_audit_finds_a_stale_certificate_and_nothing_in_a_correct_one() {
+        use rand::{Rng, SeedableRng};
+        let t = lattice_8_10_2_1(0.1);
+        let (bx, z_gap, kinds) = (t.periodic_box(), t.params().z_gap, t.kinds().to_vec());
+        let start = t.positions().to_vec();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let moved: Vec<Vec3> = start
+            .iter()
+            .map(|p| {
+                let q = [0, 1, 2].map(|k| p[k] + rng.random_range(-0.08..0.08));
+                if q[0] > 0.1 && q[0] < bx.lx - 0.1 && q[1] > 0.1 && q[1] < bx.ly - 0.1 {
+                    q
+                } else {
+                    *p
+                }
+            })
+            .collect();
+        for stale in [false, true] {
+            let mut c = Connectivity::build(&start, &kinds, bx, z_gap).unwrap();
+            c.set_audit(true);
+            c.refresh(&start, &kinds).unwrap();
+            assert!(c.cert.is_some());
+            if stale {
+                let cert = c.cert.as_mut().unwrap();
+                for (r, (p, s)) in cert
+                    .reference
+                    .iter_mut()
+                    .zip(moved.iter().zip(&c.wrap_shift))
+                {
+                    *r = [p[0] - s[0] as f64 * bx.lx, p[1] - s[1] as f64 * bx.ly, p[2]];
+                }
+            }
+            c.refresh(&moved, &kinds).unwrap();
+            let a = c.audit().unwrap();
+            assert!(a.checks >= 2 && a.validations >= 2, "{a:?}");
+            if stale {
+                assert!(
+                    a.findings > 0,
+                    "the stale certificate went unnoticed: {a:?}"
+                );
+                assert!(
+                    a.messages[0].contains("every predicate failing faces"),
+                    "{a:?}"
+                );
+            } else {
+                assert_eq!(a.findings, 0, "{:?}", a.messages);
+            }
+        }
+    }
+
+    /// The maintained connectivity through a scene with turnover, audited at every step: every
+    /// certificate selection agrees with testing every predicate, the triangulation validates (exact
+    /// Delaunay, stored adjacency) after every refresh and its adjacency after every division and
+    /// death, for both triangulations (the deformable renewing tissue uses the cells-only one too, and
+    /// repairs by flips about every other step). The adjacency bug of the incremental operations fixed
+    /// in e110b4d shows only after deaths reuse slots: a window this short (no death yet) does not
+    /// catch it; `insert_and_remove_node_equal_a_fresh_build` does, and so does the same audit over 3 h
+    /// of this scene in the release build (`examples/audit_scene`, run by the test command: 3 findings
+    /// with the old insertion and removal). This one guards the chain (selection, tests, repairs,
+    /// divisions, both triangulations) in every `cargo test`.
+    #[test]
+    fn an_audited_renewing_tissue_finds_nothing() {
+        use crate::scene::file::Scene;
+        use crate::scene::run::build_model;
+        let text = include_str!("../scenes/renewing.toml");
+        let scene = Scene::parse(text, "scenes/renewing.toml").unwrap();
+        let v = scene
+            .variants
+            .iter()
+            .find(|v| v.name == "deformable")
+            .unwrap();
+        let mut m = build_model(&scene, v, 1).unwrap();
+        m.conn.set_audit(true);
+        let steps = 1000;
+        m.step(steps).unwrap();
+        let a = m.conn.audit().unwrap();
+        let ev = m.events();
+        assert!(
+            m.conn.cell_triangulation(),
+            "the scene's cells-only triangulation is off"
+        );
+        assert!(
+            ev.divisions + ev.apoptotic_removals > 0 && ev.repairs > 0,
+            "no turnover or repair to audit: {ev:?}"
+        );
+        assert!(a.checks >= 2 * steps && a.validations >= 2 * steps, "{a:?}");
+        assert_eq!(a.findings, 0, "{:?}", a.messages);
+    }
+
     /// The merge of the edge lists equals sorting their concatenation, sorted or not on input.
     #[test]
     fn merged_edge_lists_equal_the_sorted_concatenation() {
@@ -1059,13 +1306,7 @@ mod tests {
     /// kept) is the surface recomputed from every tetrahedron, triangle for triangle and in order.
     #[test]
     fn surface_patched_after_repairs_equals_the_surface_recomputed() {
-        let size = LatticeSize {
-            nx: 8,
-            ny: 10,
-            nz: 2,
-            ng: 1,
-        };
-        let t = new_lattice(size, [0.25; 3], Params::default(), 5).unwrap();
+        let t = lattice_8_10_2_1(0.25);
         let mut m = Model::new(t).unwrap();
         let mut changed = 0;
         for step in 0..150 {
@@ -1089,13 +1330,7 @@ mod tests {
     #[test]
     fn moves_that_would_invert_a_tetrahedron_are_made_in_halves_in_place() {
         use rand::{Rng, SeedableRng};
-        let size = LatticeSize {
-            nx: 8,
-            ny: 10,
-            nz: 2,
-            ng: 1,
-        };
-        let t = new_lattice(size, [0.1; 3], Params::default(), 5).unwrap();
+        let t = lattice_8_10_2_1(0.1);
         let (bx, z_gap, kinds) = (t.periodic_box(), t.params().z_gap, t.kinds().to_vec());
         let mut pos = t.positions().to_vec();
         let mut c = Connectivity::build(&pos, &kinds, bx, z_gap).unwrap();

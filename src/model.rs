@@ -132,6 +132,18 @@ impl Model {
         &self.conn
     }
 
+    /// Switches the connectivity's self-audit on (a fresh record) or off: see
+    /// [`Connectivity::set_audit`]. For tests and debugging: it costs a full test of every predicate
+    /// and a validation of the triangulation per step.
+    pub fn set_connectivity_audit(&mut self, on: bool) {
+        self.conn.set_audit(on);
+    }
+
+    /// The connectivity's self-audit record ([`Connectivity::audit`]), `None` when it is off.
+    pub fn connectivity_audit(&self) -> Option<crate::connectivity::Audit> {
+        self.conn.audit()
+    }
+
     /// Moves the nodes (no wrap, no remesh); on error nothing changes.
     pub fn set_positions(&mut self, pos: &[Vec3]) -> Result<()> {
         self.tissue.set_positions(pos)
@@ -139,7 +151,9 @@ impl Model {
 
     /// Rebuilds the connectivity from the current positions; on error the old connectivity stays.
     pub fn remesh(&mut self) -> Result<()> {
-        self.conn = Self::connect(&self.tissue)?;
+        let mut c = Self::connect(&self.tissue)?;
+        c.adopt_audit(&self.conn);
+        self.conn = c;
         self.conn_stale = false;
         Ok(())
     }

@@ -422,4 +422,11 @@ impl PeriodicDelaunay {
     pub fn validate(&self, points: &[Vec3]) -> Result<(), String> {
         validate::validate(self, points)
     }
+
+    /// The part of [`PeriodicDelaunay::validate`] that needs no positions: every face shared by exactly
+    /// two tetrahedra, and the stored adjacency (what walks, flips, certificates and the incremental
+    /// operations read) the one the faces define.
+    pub fn validate_adjacency(&self) -> Result<(), String> {
+        validate::stored_adjacency_matches(self).map(|_| ())
+    }
 }

@@ -16,8 +16,36 @@
 use super::build::{circumsphere, pair_faces, volume, volume_matches};
 use super::grid::Grid;
 use super::predicates::{Frame, Image};
-use super::{Edge, PeriodicDelaunay, FACE};
+use super::{Edge, Offset, PeriodicDelaunay, FACE};
 use crate::geometry::Vec3;
+
+/// The part of [`validate`] that needs no positions: every face is shared by exactly two tetrahedra,
+/// and the stored adjacency names, across each face, the neighbour and shift the faces define. Returns
+/// that adjacency.
+pub(crate) fn stored_adjacency_matches(
+    tri: &PeriodicDelaunay,
+) -> Result<Vec<[(u32, Offset); 4]>, String> {
+    let tets = &tri.tets;
+    let adj = pair_faces(tets)?;
+    // The stored adjacency (what walks, flips, the certificate and the incremental operations read)
+    // is the one the faces define.
+    if tri.adjacent.len() != tets.len() {
+        return Err(format!(
+            "{} adjacency entries for {} tetrahedra",
+            tri.adjacent.len(),
+            tets.len()
+        ));
+    }
+    for (t, (stored, want)) in tri.adjacent.iter().zip(&adj).enumerate() {
+        if let Some(k) = (0..4).find(|&k| stored[k] != want[k]) {
+            return Err(format!(
+                "stored neighbour of tetrahedron {t} across face {k} is {:?}, its face is shared with {:?}",
+                stored[k], want[k]
+            ));
+        }
+    }
+    Ok(adj)
+}
 
 pub(crate) fn validate(tri: &PeriodicDelaunay, points: &[Vec3]) -> Result<(), String> {
     let n = tri.n;
@@ -44,24 +72,7 @@ pub(crate) fn validate(tri: &PeriodicDelaunay, points: &[Vec3]) -> Result<(), St
             return Err(format!("tetrahedron {t} {v:?} is not positively oriented"));
         }
     }
-    let adj = pair_faces(tets)?;
-    // The stored adjacency (what walks, flips, the certificate and the incremental operations read)
-    // is the one the faces define.
-    if tri.adjacent.len() != tets.len() {
-        return Err(format!(
-            "{} adjacency entries for {} tetrahedra",
-            tri.adjacent.len(),
-            tets.len()
-        ));
-    }
-    for (t, (stored, want)) in tri.adjacent.iter().zip(&adj).enumerate() {
-        if let Some(k) = (0..4).find(|&k| stored[k] != want[k]) {
-            return Err(format!(
-                "stored neighbour of tetrahedron {t} across face {k} is {:?}, its face is shared with {:?}",
-                stored[k], want[k]
-            ));
-        }
-    }
+    let adj = stored_adjacency_matches(tri)?;
     for (t, v) in tets.iter().enumerate() {
         for k in 0..4 {
             let (u, s) = adj[t][k];
