@@ -55,6 +55,14 @@ if [ ! -s target/readme-main/curvature.png ]; then
   exit 1
 fi
 
+# The connectivity's self-audit through 3 h of the deformable renewing tissue (36 divisions and deaths
+# in 6 h, a flip repair about every other step; about 30 s here): every certificate selection equals
+# testing every predicate, both triangulations validate after every refresh and their adjacency after
+# every division and death. It finds the incremental adjacency bug fixed in e110b4d (3 findings in these
+# 3 h with the old insertion and removal). Exits non-zero on any finding.
+echo "scripts/test.sh: the connectivity audited through 3 h of the deformable renewing tissue (examples/audit_scene, release build)"
+cargo run --release --locked --quiet --example audit_scene -- scenes/renewing.toml deformable 3 1
+
 # Issue 6's 1000 h hard case in full (10^6 steps; about a minute in the release build): the exact lattice
 # stays flat and at rest within 1e-9 CD. Exits non-zero when a bound is broken.
 echo "scripts/test.sh: the exact lattice at rest for 1000 h (examples/lattice_at_rest, release build)"
