@@ -50,6 +50,10 @@ pub struct Connectivity {
     generation: u64,
     /// The self-audit, when on ([`Connectivity::set_audit`]).
     audit: Option<Box<Audit>>,
+    /// The nodes' positions (in the triangulation's frame) at the last two whole renewals of the
+    /// certificate by the check (`[last, the one before]`), from which the next one predicts where the
+    /// nodes are heading; empty when unknown (before them, after a rebuild).
+    renewed_at: [Vec<Vec3>; 2],
 }
 
 /// What the self-audit of a connectivity found: see [`Connectivity::set_audit`].
@@ -148,6 +152,33 @@ enum Check {
     Invalid,
 }
 
+/// The steadiness above which a whole renewal predicts the nodes' motion (see [`steadiness`]).
+const STEADY: f64 = 0.5;
+
+/// How steadily the nodes moved over the last two intervals between renewals, from their positions at
+/// the three renewals (`now`, `last`, `before`): `sum_i d_i . e_i / sum_i |d_i| |e_i|` with
+/// `d = now - last`, `e = last - before`, 1 for motion that keeps its direction, about 0 for a random
+/// walk; 0 when the arrays do not match or nothing moved (and for NaN).
+fn steadiness(now: &[Vec3], last: &[Vec3], before: &[Vec3]) -> f64 {
+    if now.len() != last.len() || now.len() != before.len() {
+        return 0.0;
+    }
+    let (mut dot, mut norms) = (0.0, 0.0);
+    for ((a, b), c) in now.iter().zip(last).zip(before) {
+        let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+        let e = [b[0] - c[0], b[1] - c[1], b[2] - c[2]];
+        dot += d[0] * e[0] + d[1] * e[1] + d[2] * e[2];
+        norms += (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+            * (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+    }
+    let s = dot / norms;
+    if s.is_finite() {
+        s
+    } else {
+        0.0
+    }
+}
+
 /// The sorted union of two lists of edges (each sorted here first if it is not).
 fn merge_sorted(mut a: Vec<PeriodicEdge>, mut b: Vec<PeriodicEdge>) -> Vec<PeriodicEdge> {
     for v in [&mut a, &mut b] {
@@ -222,6 +253,7 @@ impl Connectivity {
             cells: None,
             generation: 0,
             audit: None,
+            renewed_at: [Vec::new(), Vec::new()],
         };
         c.resurface(kinds, None);
         c.reframe();
@@ -400,6 +432,7 @@ impl Connectivity {
         let outcome = tri.update(&wrapped).map_err(geometry_error)?;
         self.tri = tri;
         self.wrap_shift = shifts;
+        self.renewed_at = [Vec::new(), Vec::new()];
         self.renew_certificate(self.tri.positions().to_vec());
         self.tri_edges = self.tri.periodic_edges();
         self.resurface(kinds, None);
@@ -686,6 +719,25 @@ impl Connectivity {
                 self.cert = Some(c);
             }
         }
+        // The positions at the last renewals follow the same way (a parent and its daughters as if
+        // renewed now).
+        for r in self.renewed_at.iter_mut() {
+            if r.len() == n_old {
+                for &p in parents {
+                    r[p] = tri_pos(p);
+                }
+                for k in 0..sources.len() {
+                    r.push(tri_pos(n_old + k));
+                }
+                let mut i = 0;
+                r.retain(|_| {
+                    i += 1;
+                    keep[i - 1]
+                });
+            } else {
+                r.clear();
+            }
+        }
         self.tri_edges = self.tri.periodic_edges();
         self.resurface(kinds, None);
         self.reframe();
@@ -844,16 +896,20 @@ impl Connectivity {
     /// The check of [`Connectivity::is_delaunay`], with the failing faces.
     ///
     /// With a certificate, only the predicates it does not spare are tested. The certificate is renewed
-    /// at the current positions (every tolerance recomputed, about three times the cost of testing
-    /// everything) when there is none, or when the checks since the last renewal have together tested
-    /// twice as many predicates as there are (the tests a renewal would have spared have then cost about
-    /// as much as it does: the rent-or-buy rule; the tetrahedra their selections looked at count too,
+    /// (every tolerance recomputed, about three times the cost of testing everything) when there is
+    /// none, or when the checks since the last renewal have together tested twice as many predicates
+    /// as there are (the tests a renewal would have spared have then cost about as much as it does:
+    /// the rent-or-buy rule; the tetrahedra their selections looked at count too,
     /// `LOOKS_PER_TEST` of them as one test, so that slow motion that keeps every test spared but makes
     /// each selection look at many tetrahedra renews too) and at least 4 checks have passed (so that
     /// motion too fast for any certificate does not renew every other step). A renewal so due renews
     /// only the hot nodes (those whose displacement reaches the smallest tolerance of their
     /// tetrahedra) and their tetrahedra when those hold at most `1 / PARTIAL_SHARE` of the vertex
-    /// slots (`PeriodicDelaunay::rereference`; as sound as a whole renewal).
+    /// slots (`PeriodicDelaunay::rereference`; as sound as a whole renewal). A whole renewal after
+    /// steady motion (the last two intervals between renewals moved the nodes the same way: steadiness
+    /// above `STEADY`) is made at the positions the nodes will reach half an interval ahead at their
+    /// velocities since the last one, not at the current ones: 15-25% fewer renewals and tests in the
+    /// relaxation and renewing scenes (BENCHMARKS.md).
     fn check(&mut self, pos: &[Vec3]) -> Check {
         if pos.len() != self.wrap_shift.len() {
             return Check::Invalid;
@@ -942,8 +998,25 @@ impl Connectivity {
                 self.stats.partial_renewals += 1;
                 self.reset_rent();
             } else {
-                let reference: Vec<Vec3> = (0..pos.len()).map(current).collect();
+                // Steady motion (the usual case in the scenes: a node's path between renewals is
+                // nearly straight) keeps going: when the nodes moved, over the last interval between
+                // renewals, in about the directions of the interval before (`steadiness`), the new
+                // reference is where they will be half an interval ahead at the same velocities, so
+                // that the displacements over the next interval reach about half as far. Any
+                // reference is sound: a predicate whose sign there is not the Delaunay one is not
+                // certified (it is watched).
+                let now: Vec<Vec3> = (0..pos.len()).map(current).collect();
+                let [last, before] = std::mem::take(&mut self.renewed_at);
+                let reference = if steadiness(&now, &last, &before) > STEADY {
+                    now.iter()
+                        .zip(&last)
+                        .map(|(a, b)| [0, 1, 2].map(|k| a[k] + 0.5 * (a[k] - b[k])))
+                        .collect()
+                } else {
+                    now.clone()
+                };
                 self.renew_certificate(reference);
+                self.renewed_at = [now, last];
             }
         }
         check
@@ -1183,6 +1256,48 @@ mod tests {
             ng: 1,
         };
         new_lattice(size, [perturb; 3], Params::default(), 5).unwrap()
+    }
+
+    /// Whole renewals predict: under steady motion (every node at its own constant velocity) the
+    /// reference of a renewal is where the nodes will be half an interval ahead, so the certificate
+    /// lasts longer; the same motion with the prediction withheld (the positions at the last renewal
+    /// forgotten before every check) renews at least a fifth more often (29 renewals against 23 in
+    /// these 600 steps). Both stay exactly the Delaunay triangulation (audited at every check).
+    #[test]
+    fn renewals_predict_steady_motion_and_renew_less_often() {
+        use rand::{Rng, SeedableRng};
+        let t = lattice_8_10_2_1(0.1);
+        let (bx, z_gap, kinds) = (t.periodic_box(), t.params().z_gap, t.kinds().to_vec());
+        let start = t.positions().to_vec();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let v: Vec<Vec3> = start
+            .iter()
+            .map(|_| [0, 1, 2].map(|_| rng.random_range(-3e-4..3e-4)))
+            .collect();
+        let mut renewals = [0u64; 2];
+        for (r, predict) in [(0, true), (1, false)] {
+            let mut c = Connectivity::build(&start, &kinds, bx, z_gap).unwrap();
+            c.set_audit(true);
+            for step in 0..600 {
+                let pos: Vec<Vec3> = start
+                    .iter()
+                    .zip(&v)
+                    .map(|(p, w)| [0, 1, 2].map(|k| p[k] + w[k] * step as f64))
+                    .collect();
+                if !predict {
+                    c.renewed_at = [Vec::new(), Vec::new()];
+                }
+                c.refresh(&pos, &kinds).unwrap();
+            }
+            let a = c.audit().unwrap();
+            assert_eq!(a.findings, 0, "{:?}", a.messages);
+            renewals[r] = c.check_stats().renewals;
+        }
+        let [with, without] = renewals;
+        assert!(
+            with > 2 && 5 * without >= 6 * with,
+            "{with} renewals predicting, {without} without"
+        );
     }
 
     /// The self-audit watches without acting, and sees what it is there to see: a certificate made
