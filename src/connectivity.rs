@@ -465,7 +465,7 @@ impl Connectivity {
                     .repair_mapped(&self.frame, &self.wrap_shift, &seeds)
                     .ok()?;
                 match self.cert.as_mut() {
-                    Some(c) => self.tri.recertify(c, &rep.changed),
+                    Some(c) => self.tri.recertify_changed(c, &rep.changed),
                     None => self.renew_certificate(self.tri.positions().to_vec()),
                 }
                 self.tri_edges = self.tri.periodic_edges();

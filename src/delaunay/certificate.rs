@@ -48,7 +48,17 @@ pub struct Certificate {
     /// The tetrahedra with node `i` as a vertex: `inc[inc_start[i]..inc_start[i + 1]]`.
     inc_start: Vec<u32>,
     inc: Vec<u32>,
+    /// The tetrahedra recertified by [`PeriodicDelaunay::recertify_changed`] (a repair's) since `inc`,
+    /// `nmin` and `zero` were last computed in full: their vertices may have changed, so `inc` may miss
+    /// them (and may list, in their slots, tetrahedra a node no longer has: harmless), and a selection
+    /// that looks at the hot nodes' tetrahedra looks at these too. `nmin` and `zero` were brought up to
+    /// date for them (lowered and extended only: conservative).
+    fresh: Vec<u32>,
 }
+
+/// A repair's recertification updates the incidences in place (see [`Certificate::fresh`]) while the
+/// tetrahedra changed since they were last computed in full are at most `1 / FRESH_SHARE` of all.
+const FRESH_SHARE: usize = 16;
 
 /// Which tetrahedra a [`Certificate::select`] looked at.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -142,15 +152,24 @@ impl Certificate {
         let indexed =
             local && self.nmin.len() == delta.len() && self.inc_start.len() == delta.len() + 1;
         if indexed {
-            let mut visits = self.zero.len();
+            // `zero` can hold slots a repair emptied or recertified since: only the live entries count
+            // (a recertified one's vertices have `nmin` at most its new `tmin`, as for `fresh`).
+            let mut visits = self
+                .zero
+                .iter()
+                .filter(|&&t| (t as usize) < n_t && self.tmin[t as usize] <= 0.0)
+                .count();
             for (i, (&d, &m)) in delta.iter().zip(&self.nmin).enumerate() {
                 if d >= m as f64 {
                     visits += (self.inc_start[i + 1] - self.inc_start[i]) as usize;
                 }
             }
+            // A changed tetrahedron (`fresh`) reaches its `tmin` only through a hot vertex (its
+            // vertices' `nmin` are at most its `tmin`), so only when there is one is it looked at.
             if visits == 0 {
                 return (stale, Scan::Nothing, 0);
             }
+            visits += self.fresh.len();
             if 2 * visits < n_t {
                 let dmax = |t: usize| vertex_max(delta, &tri.tets[t]);
                 let of_hot_nodes = delta
@@ -164,9 +183,10 @@ impl Certificate {
                 // `dm` marks the tetrahedra already looked at.
                 dm.clear();
                 dm.resize(n_t, 0.0);
-                for &t in self.zero.iter().chain(of_hot_nodes) {
+                for &t in self.zero.iter().chain(of_hot_nodes).chain(&self.fresh) {
                     let t = t as usize;
-                    if dm[t] == 0.0 {
+                    // Entries of slots a repair emptied are skipped.
+                    if t < n_t && dm[t] == 0.0 {
                         dm[t] = 1.0;
                         self.visit(tri, t, &dmax, out);
                     }
@@ -291,6 +311,7 @@ impl PeriodicDelaunay {
             zero: Vec::new(),
             inc_start: Vec::new(),
             inc: Vec::new(),
+            fresh: Vec::new(),
         };
         let all: Vec<u32> = (0..self.tets.len() as u32).collect();
         self.recertify(&mut c, &all);
@@ -301,6 +322,40 @@ impl PeriodicDelaunay {
     /// both sides of each face) at the certificate's reference; resizes the certificate to the current
     /// tetrahedra first.
     pub fn recertify(&self, c: &mut Certificate, slots: &[u32]) {
+        self.recertify_tolerances(c, slots);
+        self.index(c);
+    }
+
+    /// [`PeriodicDelaunay::recertify`] after a repair changed the tetrahedra `slots`: the same
+    /// tolerances, and the node minima and incidences updated for them only (while few have changed
+    /// since they were last computed in full; see [`Certificate::fresh`]), instead of recomputed over
+    /// every tetrahedron. A certificate so updated selects what a fully recomputed one does.
+    pub fn recertify_changed(&self, c: &mut Certificate, slots: &[u32]) {
+        let touched = self.recertify_tolerances(c, slots);
+        let (n, n_t) = (c.reference.len(), self.tets.len());
+        let indexed = c.inc_start.len() == n + 1 && c.nmin.len() == n;
+        if !indexed || FRESH_SHARE * (c.fresh.len() + slots.len()) > n_t {
+            self.index(c);
+            return;
+        }
+        c.fresh.extend_from_slice(slots);
+        for t in touched {
+            let m = c.tmin[t];
+            if m <= 0.0 {
+                c.zero.push(t as u32);
+                continue;
+            }
+            for &(i, _) in &self.tets[t] {
+                if let Some(x) = c.nmin.get_mut(i as usize) {
+                    *x = x.min(m);
+                }
+            }
+        }
+    }
+
+    /// The tolerances of [`PeriodicDelaunay::recertify`]: of the tetrahedra `slots`, and `tmin` of them
+    /// and their neighbours (returned, each once).
+    fn recertify_tolerances(&self, c: &mut Certificate, slots: &[u32]) -> Vec<usize> {
         c.tol.resize(self.tets.len(), [0.0; 5]);
         c.tmin.resize(self.tets.len(), 0.0);
         let frame = self.frame(std::mem::take(&mut c.reference));
@@ -365,10 +420,16 @@ impl PeriodicDelaunay {
             touched.sort_unstable();
             touched.dedup();
         }
-        for t in touched {
+        for &t in &touched {
             c.tmin[t] = self.tmin_of(c, t);
         }
-        // Each node's smallest `tmin` and its tetrahedra (a counting sort of the vertex slots).
+        touched
+    }
+
+    /// Each node's smallest `tmin`, the tetrahedra of `tmin = 0`, and each node's tetrahedra (a
+    /// counting sort of the vertex slots), computed in full.
+    fn index(&self, c: &mut Certificate) {
+        c.fresh.clear();
         let n = c.reference.len();
         c.nmin.clear();
         c.nmin.resize(n, f32::INFINITY);
@@ -431,6 +492,21 @@ impl PeriodicDelaunay {
             }
             slots.extend_from_slice(&c.inc[c.inc_start[i] as usize..c.inc_start[i + 1] as usize]);
         }
+        // The tetrahedra changed since the incidences were computed: those with one of the nodes.
+        let n_t = self.tets.len() as u32;
+        if !c.fresh.is_empty() {
+            let mut is_node = vec![false; n];
+            for &i in nodes {
+                is_node[i as usize] = true;
+            }
+            slots.extend(c.fresh.iter().copied().filter(|&t| {
+                t < n_t
+                    && self.tets[t as usize]
+                        .iter()
+                        .any(|&(i, _)| is_node.get(i as usize) == Some(&true))
+            }));
+        }
+        slots.retain(|&t| t < n_t);
         for &i in nodes {
             c.reference[i as usize] = at(i as usize);
         }

@@ -1670,3 +1670,126 @@ fn certificate_shortcuts_select_what_the_full_scan_selects() {
         }
     }
 }
+
+/// After a repair, a certificate whose incidences were updated in place (`recertify_changed`: the
+/// changed tetrahedra listed as `fresh`, node minima lowered) selects exactly what the same certificate
+/// with its incidences recomputed in full (`recertify`) selects, and what looking at every tetrahedron
+/// selects, for moves of a few nodes to many around their tolerances. The repair's new tetrahedra
+/// include slots beyond the old count, which no node's incidence list names: a selection that did not
+/// look at the fresh ones would miss their predicates.
+#[test]
+fn a_repaired_certificate_updated_in_place_selects_what_a_recomputed_one_does() {
+    let (lat, b, _) = lattice(8, 10, 2, 1);
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let pts = jitter(&lat, b, 0.1, &mut rng);
+    let mut t = PeriodicDelaunay::build(&pts, b).unwrap();
+    let n_t0 = t.tetrahedra().len();
+    // A few nodes moved far enough to break faces around them, repaired by flips from every face (the
+    // unbroken ones are skipped); the others stay, so that the selections below are local. The first
+    // such move (of increasing size) whose repair appends a slot is taken.
+    let seeds: Vec<(u32, u8)> = (0..n_t0 as u32)
+        .flat_map(|x| (0..4u8).map(move |k| (x, k)))
+        .collect();
+    let ws = vec![[0, 0]; pts.len()];
+    let found = (0..200).find_map(|attempt| {
+        let mut moved = t.positions().to_vec();
+        for _ in 0..6 {
+            let i = rng.random_range(0..moved.len());
+            for x in moved[i].iter_mut() {
+                *x += rng.random_range(-1.0..1.0) * (0.05 + 0.002 * attempt as f64);
+            }
+        }
+        let mut tried = t.clone();
+        let rep = tried
+            .repair_mapped(&t.frame(moved.clone()), &ws, &seeds)
+            .ok()?;
+        let appended = rep.changed.iter().any(|&x| x as usize >= n_t0);
+        (rep.flips > 0 && appended).then_some((tried, rep, moved))
+    });
+    let (repaired, rep, moved) =
+        found.expect("no move of up to 0.45 gave a repair appending a slot");
+    // The certificate before the repair, at the moved positions (where the repair makes the
+    // triangulation Delaunay, so that the changed tetrahedra are certified, not merely watched).
+    let c0 = t.certificate(moved.clone());
+    t = repaired;
+    let (mut updated, mut recomputed) = (c0.clone(), c0.clone());
+    t.recertify_changed(&mut updated, &rep.changed);
+    t.recertify(&mut recomputed, &rep.changed);
+    assert_eq!(updated.tol, recomputed.tol);
+    let (mut d, mut dm) = (Vec::new(), Vec::new());
+    let (mut a, mut z, mut w) = (Vec::new(), Vec::new(), Vec::new());
+    let mut local = 0;
+    for round in 0..300 {
+        let movers = [0, 1, 3, 10, 40][round % 5];
+        let scale = updated.top * [0.3, 0.8, 1.0, 1.5][round % 4];
+        let mut cur = moved.clone();
+        for _ in 0..movers {
+            let i = rng.random_range(0..cur.len());
+            for x in cur[i].iter_mut() {
+                *x += rng.random_range(-scale..scale);
+            }
+        }
+        if round % 5 == 0 {
+            // One vertex of a changed tetrahedron, alone, by about that tetrahedron's smallest
+            // tolerance: hot through that tetrahedron only (its node minimum must have followed).
+            let x = rep.changed[rng.random_range(0..rep.changed.len())] as usize;
+            let (i, _) = t.tetrahedra()[x][rng.random_range(0..4)];
+            let m = (0..5)
+                .map(|k| updated.tol[x][k])
+                .fold(f32::INFINITY, f32::min) as f64;
+            for c in cur[i as usize].iter_mut() {
+                *c +=
+                    m * rng.random_range(0.9..1.6) * if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            }
+        }
+        let (_, scan, _) = updated.select(&t, |i| cur[i], &mut d, &mut dm, &mut a);
+        recomputed.select(&t, |i| cur[i], &mut d, &mut dm, &mut z);
+        updated.select_scan(&t, |i| cur[i], &mut d, &mut dm, &mut w, false);
+        local += (scan == Scan::Local) as usize;
+        for v in [&mut a, &mut z, &mut w] {
+            v.sort_unstable();
+            v.dedup();
+        }
+        assert_eq!(
+            a, w,
+            "round {round}: the updated certificate's shortcut differs from its full scan"
+        );
+        assert_eq!(
+            a, z,
+            "round {round}: updated and recomputed certificates select differently"
+        );
+    }
+    assert!(local >= 50, "only {local} selections took the local path");
+    // Renewing some nodes' references (vertices of changed tetrahedra among them) on the updated
+    // certificate recertifies every tetrahedron they now have, the changed ones the incidence lists do
+    // not name included: the result is the certificate computed from scratch at the mixed reference.
+    // The vertices of the appended slots, which no incidence list names.
+    let mut nodes: Vec<u32> = rep
+        .changed
+        .iter()
+        .filter(|&&x| x as usize >= n_t0)
+        .flat_map(|&x| t.tetrahedra()[x as usize].map(|v| v.0))
+        .collect();
+    nodes.extend([0, 17, 40]);
+    nodes.sort_unstable();
+    nodes.dedup();
+    // Each node by its own offset (a common one would change no predicate: they are translation
+    // invariant).
+    let shifted: Vec<Vec3> = moved
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let f = |m: usize, s: f64| s * ((i % m) as f64 - 0.5 * (m - 1) as f64);
+            [p[0] + f(5, 4e-3), p[1] + f(3, -5e-3), p[2] + f(7, 3e-3)]
+        })
+        .collect();
+    t.rereference(&mut updated, &nodes, |i| shifted[i]).unwrap();
+    let mut mixed = moved.clone();
+    for &i in &nodes {
+        mixed[i as usize] = shifted[i as usize];
+    }
+    assert!(
+        updated == t.certificate(mixed),
+        "the rereferenced certificate differs from a fresh one"
+    );
+}
