@@ -1676,7 +1676,9 @@ fn certificate_shortcuts_select_what_the_full_scan_selects() {
 /// with its incidences recomputed in full (`recertify`) selects, and what looking at every tetrahedron
 /// selects, for moves of a few nodes to many around their tolerances. The repair's new tetrahedra
 /// include slots beyond the old count, which no node's incidence list names: a selection that did not
-/// look at the fresh ones would miss their predicates.
+/// look at the fresh ones would miss their predicates (and it fails so, as it does with the node minima
+/// not lowered). Then renewing the references of those slots' vertices recomputes their tolerances too:
+/// the result is the certificate computed from scratch at the mixed reference.
 #[test]
 fn a_repaired_certificate_updated_in_place_selects_what_a_recomputed_one_does() {
     let (lat, b, _) = lattice(8, 10, 2, 1);
@@ -1783,6 +1785,11 @@ fn a_repaired_certificate_updated_in_place_selects_what_a_recomputed_one_does() 
             [p[0] + f(5, 4e-3), p[1] + f(3, -5e-3), p[2] + f(7, 3e-3)]
         })
         .collect();
+    // The appended slots' tolerances poisoned first: whatever is not recomputed shows (a tolerance
+    // often sits at the top-skin cap at either reference, where a stale one would pass unnoticed).
+    for &x in rep.changed.iter().filter(|&&x| x as usize >= n_t0) {
+        updated.tol[x as usize] = [0.123; 5];
+    }
     t.rereference(&mut updated, &nodes, |i| shifted[i]).unwrap();
     let mut mixed = moved.clone();
     for &i in &nodes {
