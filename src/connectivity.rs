@@ -179,6 +179,35 @@ fn steadiness(now: &[Vec3], last: &[Vec3], before: &[Vec3]) -> f64 {
     }
 }
 
+/// The stored position `p` of a node with wrap shift `s` in the triangulation's frame, `p - s . (lx, ly)`
+/// (rounded).
+#[inline]
+fn in_frame(p: Vec3, s: Shift, lx: f64, ly: f64) -> Vec3 {
+    [p[0] - s[0] as f64 * lx, p[1] - s[1] as f64 * ly, p[2]]
+}
+
+/// A per-node array through the events of [`Connectivity::follow`]: the entries of the parents and of
+/// the `daughters` appended after the `n_old` nodes set to `at`, those of the dropped nodes (`keep`
+/// false) removed.
+fn follow_node_array(
+    v: &mut Vec<Vec3>,
+    parents: &[usize],
+    daughters: usize,
+    n_old: usize,
+    keep: &[bool],
+    at: impl Fn(usize) -> Vec3,
+) {
+    for &p in parents {
+        v[p] = at(p);
+    }
+    v.extend((n_old..n_old + daughters).map(&at));
+    let mut i = 0;
+    v.retain(|_| {
+        i += 1;
+        keep[i - 1]
+    });
+}
+
 /// The sorted union of two lists of edges (each sorted here first if it is not).
 fn merge_sorted(mut a: Vec<PeriodicEdge>, mut b: Vec<PeriodicEdge>) -> Vec<PeriodicEdge> {
     for v in [&mut a, &mut b] {
@@ -335,7 +364,7 @@ impl Connectivity {
                 let at: Vec<Vec3> = pos
                     .iter()
                     .zip(&self.wrap_shift)
-                    .map(|(p, s)| [p[0] - s[0] as f64 * lx, p[1] - s[1] as f64 * ly, p[2]])
+                    .map(|(&p, &s)| in_frame(p, s, lx, ly))
                     .collect();
                 self.tri.validate(&at)
             }
@@ -346,11 +375,11 @@ impl Connectivity {
             )),
             None => self.tri.validate_adjacency(),
         };
-        if let (Some(a), Err(e)) = (self.audit.as_mut(), &r) {
-            a.record(format!("after {when}: {e}"));
-        }
         if let Some(a) = self.audit.as_mut() {
             a.validations += 1;
+            if let Err(e) = r {
+                a.record(format!("after {when}: {e}"));
+            }
         }
     }
 
@@ -504,7 +533,7 @@ impl Connectivity {
                 let mid_frame: Vec<Vec3> = mid
                     .iter()
                     .zip(ws)
-                    .map(|(p, s)| [p[0] - s[0] as f64 * lx, p[1] - s[1] as f64 * ly, p[2]])
+                    .map(|(&p, &s)| in_frame(p, s, lx, ly))
                     .collect();
                 self.stats.halved += 1;
                 let first = self.move_in_place(Some(from), &mid, kinds, depth + 1)?;
@@ -657,14 +686,7 @@ impl Connectivity {
                 .iter()
                 .map(|s| s.map_or([0, 0], |p| self.wrap_shift[p])),
         );
-        let tri_pos = |e: usize| -> Vec3 {
-            let p = pos[new_index[e]];
-            [
-                p[0] - ws[e][0] as f64 * lx,
-                p[1] - ws[e][1] as f64 * ly,
-                p[2],
-            ]
-        };
+        let tri_pos = |e: usize| -> Vec3 { in_frame(pos[new_index[e]], ws[e], lx, ly) };
         // The tetrahedra each operation made or moved (final indices after it): their certificates are
         // recomputed at the end; every other tetrahedron keeps its vertices and its tolerances.
         let mut changed: Vec<u32> = Vec::new();
@@ -698,18 +720,9 @@ impl Connectivity {
             .collect();
         // The certificate follows: references of the new nodes at their positions, the dropped ones'
         // removed, the changed tetrahedra recertified.
+        let daughters = sources.len();
         if let Some(mut c) = self.cert.take() {
-            for &p in parents {
-                c.reference[p] = tri_pos(p);
-            }
-            for k in 0..sources.len() {
-                c.reference.push(tri_pos(n_old + k));
-            }
-            let mut i = 0;
-            c.reference.retain(|_| {
-                i += 1;
-                keep[i - 1]
-            });
+            follow_node_array(&mut c.reference, parents, daughters, n_old, &keep, tri_pos);
             let n_t = self.tri.tetrahedra().len() as u32;
             changed.retain(|&t| t < n_t);
             changed.sort_unstable();
@@ -723,17 +736,7 @@ impl Connectivity {
         // renewed now).
         for r in self.renewed_at.iter_mut() {
             if r.len() == n_old {
-                for &p in parents {
-                    r[p] = tri_pos(p);
-                }
-                for k in 0..sources.len() {
-                    r.push(tri_pos(n_old + k));
-                }
-                let mut i = 0;
-                r.retain(|_| {
-                    i += 1;
-                    keep[i - 1]
-                });
+                follow_node_array(r, parents, daughters, n_old, &keep, tri_pos);
             } else {
                 r.clear();
             }
@@ -919,14 +922,7 @@ impl Connectivity {
         let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
         let ws = &self.wrap_shift;
         // Node i's position in the triangulation's frame (rounded; only compared with the tolerances).
-        let current = |i: usize| -> Vec3 {
-            let s = ws[i];
-            [
-                pos[i][0] - s[0] as f64 * lx,
-                pos[i][1] - s[1] as f64 * ly,
-                pos[i][2],
-            ]
-        };
+        let current = |i: usize| -> Vec3 { in_frame(pos[i], ws[i], lx, ly) };
         let n_tets = self.tri.tetrahedra().len();
         let total = 3 * n_tets; // orientations plus faces counted once
         let mut items = std::mem::take(&mut self.scratch.2);
@@ -1334,7 +1330,7 @@ mod tests {
                     .iter_mut()
                     .zip(moved.iter().zip(&c.wrap_shift))
                 {
-                    *r = [p[0] - s[0] as f64 * bx.lx, p[1] - s[1] as f64 * bx.ly, p[2]];
+                    *r = in_frame(*p, *s, bx.lx, bx.ly);
                 }
             }
             c.refresh(&moved, &kinds).unwrap();
