@@ -8,7 +8,7 @@
 use crate::connectivity::Connectivity;
 use crate::error::{Error, Result};
 use crate::forces::bending::{
-    bending_energy, bending_forces, curvature, BendingLaw, BendingParams,
+    bending_energy, bending_forces, curvature, vertex_areas, BendingLaw, BendingParams,
 };
 use crate::forces::rest_length::{rest_length, EndState, RestLengthParams};
 use crate::forces::spring::{spring_energy, SpringParams};
@@ -16,7 +16,7 @@ use crate::forces::spring_plan::{RestLengths, SpringPlan};
 use crate::forces::{ForceError, KindCode, NodeKind};
 use crate::geometry::{PeriodicBox, Vec3};
 use crate::params::Params;
-use crate::tissue::{CellState, Kind, Tissue};
+use crate::tissue::{CellState, Kind, Tissue, NO_SISTER};
 
 impl KindCode for Kind {
     #[inline]
@@ -76,13 +76,26 @@ fn spring_plan<'a>(
         c.generation == conn.generation() && c.kinds == t.kinds() && *c.plan.params() == sp
     });
     if !valid {
-        *cache = None;
-        let plan = SpringPlan::new(t.kinds(), conn.edges(), &sp).map_err(force_error)?;
-        *cache = Some(SpringCache {
-            generation: conn.generation(),
-            kinds: t.kinds().to_vec(),
-            plan,
-        });
+        // Made again in the old plan's buffers when there is one.
+        match cache.take() {
+            Some(mut c) => {
+                c.plan
+                    .remake(t.kinds(), conn.edges(), &sp)
+                    .map_err(force_error)?;
+                c.generation = conn.generation();
+                c.kinds.clear();
+                c.kinds.extend_from_slice(t.kinds());
+                *cache = Some(c);
+            }
+            None => {
+                let plan = SpringPlan::new(t.kinds(), conn.edges(), &sp).map_err(force_error)?;
+                *cache = Some(SpringCache {
+                    generation: conn.generation(),
+                    kinds: t.kinds().to_vec(),
+                    plan,
+                });
+            }
+        }
     }
     Ok(&mut cache.as_mut().expect("made above").plan)
 }
@@ -162,9 +175,20 @@ pub fn fill_rest_lengths(t: &Tissue, conn: &Connectivity, rest: &mut Vec<f64>) {
         rest.resize(conn.edges().len(), p.rest_length);
         return;
     }
-    let (ids, sisters, ages) = (t.ids(), t.sisters(), t.ages());
+    let (ids, sisters, ages, states) = (t.ids(), t.sisters(), t.ages(), t.states());
+    // An edge's rest length differs from `rest_length` only at an apoptotic end or between sisters
+    // younger than `t_grow` (the rule reads the first end's age): the rule runs for the edges at such a
+    // node, the others keep `rest_length` (what the rule gives them: `rest_length * 1`).
+    let special: Vec<bool> = (0..t.len())
+        .map(|i| {
+            states[i] == CellState::Apoptotic || (sisters[i] != NO_SISTER && ages[i] < rp.t_grow)
+        })
+        .collect();
     rest.extend(conn.edges().iter().map(|e| {
         let (i, j) = (e.i as usize, e.j as usize);
+        if !(special[i] || special[j]) {
+            return p.rest_length;
+        }
         let sister_age = (sisters[i] == ids[j] && sisters[j] == ids[i]).then(|| ages[i]);
         p.rest_length * rest_length(end_state(t, i), end_state(t, j), sister_age, &rp)
     }));
@@ -256,6 +280,12 @@ pub fn model_energies(t: &Tissue, conn: &Connectivity, ws: &mut Workspace) -> Re
         0.0
     };
     Ok(Energies { spring, bending })
+}
+
+/// `A_j` of every node on the connectivity's epithelial surface (0 elsewhere), as [`surface_curvature`]
+/// leaves it, without the angles.
+pub fn surface_areas(t: &Tissue, conn: &Connectivity, area: &mut [f64]) -> Result<()> {
+    vertex_areas(t.positions(), &t.periodic_box(), conn.surface(), area).map_err(force_error)
 }
 
 /// `G_j` and `A_j` per node (0 off the surface).

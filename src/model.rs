@@ -50,6 +50,8 @@ pub struct Model {
     pub(crate) force_evaluations: u64,
     /// Wall time of stepping by stage (diagnostics).
     pub(crate) times: StepTimes,
+    /// The epithelial-stromal edges of the connectivity (the anoikis test's), kept per generation.
+    pub(crate) mixed_edges: crate::integrate::MixedEdges,
 }
 
 impl std::fmt::Debug for Model {
@@ -89,6 +91,7 @@ impl Model {
             max_displacement: None,
             rk: RkWork::default(),
             force_evaluations: 0,
+            mixed_edges: Default::default(),
             times: StepTimes::default(),
         }
     }

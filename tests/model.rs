@@ -465,3 +465,61 @@ fn cells_only_triangulation_reports_its_z_period() {
         .cell_triangulation_lz()
         .is_none());
 }
+
+/// The rest lengths the forces read (`fill_rest_lengths`, which runs the rule only for the edges at an
+/// apoptotic cell or a young sister) equal the rule of `forces::rest_length` run on every edge, bit for
+/// bit, at every step of a renewing tissue with divisions and apoptosis; and the steps with some special
+/// edge are most of them.
+#[test]
+fn rest_lengths_at_special_ends_only_equal_the_rule_on_every_edge() {
+    use epithelium::forces::rest_length::{rest_length, EndState, RestLengthParams};
+    use epithelium::forces::NodeKind;
+    use epithelium::tissue::CellState;
+    let mut m = renewing_model("deformable", 1.0, 3);
+    let (mut special_steps, mut special_edges, mut rest) = (0, 0usize, Vec::new());
+    for _ in 0..1500 {
+        m.step(1).unwrap();
+        let (t, conn) = (m.tissue(), m.connectivity());
+        let p = t.params();
+        let rp = RestLengthParams {
+            t_grow: p.growth_time,
+            division_separation: p.division_separation,
+        };
+        let end = |i: usize| EndState {
+            kind: match t.kinds()[i] {
+                Kind::Ghost => NodeKind::Ghost,
+                Kind::Stromal => NodeKind::Stromal,
+                Kind::Epithelial => NodeKind::Epithelial,
+            },
+            apoptosis_time: (t.states()[i] == CellState::Apoptotic)
+                .then(|| t.time() - t.apoptosis_start()[i]),
+        };
+        epithelium::mechanics::fill_rest_lengths(t, conn, &mut rest);
+        assert_eq!(rest.len(), conn.edges().len());
+        let mut special = 0;
+        for (e, edge) in conn.edges().iter().enumerate() {
+            let (i, j) = (edge.i as usize, edge.j as usize);
+            let sisters = t.sisters()[i] == t.ids()[j] && t.sisters()[j] == t.ids()[i];
+            let want =
+                p.rest_length * rest_length(end(i), end(j), sisters.then(|| t.ages()[i]), &rp);
+            assert_eq!(
+                rest[e].to_bits(),
+                want.to_bits(),
+                "edge {e} at t = {}",
+                t.time()
+            );
+            special += usize::from(want != p.rest_length);
+        }
+        special_steps += usize::from(special > 0);
+        special_edges += special;
+    }
+    // Not a vacuous comparison: sisters and apoptotic cells were there most of the time.
+    assert!(
+        special_steps > 1000,
+        "{special_steps} steps with a special edge"
+    );
+    assert!(
+        special_edges > 10_000,
+        "{special_edges} special edges in all"
+    );
+}

@@ -342,6 +342,33 @@ pub fn angle_sums_and_areas(
     Ok(())
 }
 
+/// The vertex areas alone: overwrites `area[j]` with `A_j = (1/3) sum area(T)` over the triangles at `j`
+/// (0 for nodes on no triangle), the same bits as [`angle_sums_and_areas`] leaves there, without the
+/// angles (the density-dependent death reads only `A_j`). Errors as [`angle_sums_and_areas`].
+pub fn vertex_areas(
+    r: &[Vec3],
+    bx: &PeriodicBox,
+    tris: &[PeriodicTriangle],
+    area: &mut [f64],
+) -> Result<(), ForceError> {
+    check_len("area", area.len(), r.len())?;
+    check_triangles(r.len(), tris)?;
+    area.fill(0.0);
+    for (ti, t) in tris.iter().enumerate() {
+        let [p0, p1, p2] = corners(r, bx, t);
+        let c = cross(sub(p1, p0), sub(p2, p0));
+        let c2 = dot(c, c);
+        if !(c2 > 0.0 && c2.is_finite()) {
+            return Err(ForceError::DegenerateTriangle { triangle: ti });
+        }
+        let third = c2.sqrt() / 6.0;
+        for &v in &t.v {
+            area[v as usize] += third;
+        }
+    }
+    Ok(())
+}
+
 /// The discrete Gaussian curvature: overwrites `g[j]` with `G_j = (2 pi - phi_j) / A_j` and `area[j]` with
 /// `A_j` for every vertex of the triangles, and both with 0 for nodes on no triangle. Errors as
 /// [`angle_sums_and_areas`].
@@ -565,6 +592,49 @@ mod tests {
         s.tris
             .iter()
             .any(|t| t.shift.iter().any(|&sh| sh != [0, 0]))
+    }
+
+    /// `vertex_areas` leaves in `area` the bits `angle_sums_and_areas` leaves there, on perturbed
+    /// periodic sheets (every node on triangles) and with nodes on no triangle; refuses what it refuses.
+    #[test]
+    fn vertex_areas_are_the_areas_of_the_angle_pass() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for k in 0..20 {
+            let mut s = triangular_sheet(6 + k % 3, 6);
+            perturb(&mut s, &mut rng, 0.3);
+            // Drop some triangles so that some nodes are on none.
+            if k % 2 == 1 {
+                s.tris.truncate(s.tris.len() / 3);
+            }
+            let n = s.r.len();
+            let (mut phi, mut want) = (vec![0.0; n], vec![0.0; n]);
+            angle_sums_and_areas(&s.r, &s.bx, &s.tris, &mut phi, &mut want).unwrap();
+            let mut got = vec![f64::NAN; n];
+            vertex_areas(&s.r, &s.bx, &s.tris, &mut got).unwrap();
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want), "sheet {k}");
+            assert_eq!(got.iter().any(|&a| a == 0.0), k % 2 == 1);
+        }
+        let mut s = triangular_sheet(6, 6);
+        let mut area = vec![0.0; s.r.len()];
+        assert!(matches!(
+            vertex_areas(&s.r, &s.bx, &s.tris, &mut area[1..]),
+            Err(ForceError::LengthMismatch { .. })
+        ));
+        let t = s.tris[4];
+        s.r[t.v[1] as usize] = s.bx.image(
+            s.r[t.v[0] as usize],
+            [t.shift[0][0] - t.shift[1][0], t.shift[0][1] - t.shift[1][1]],
+        );
+        assert!(matches!(
+            vertex_areas(&s.r, &s.bx, &s.tris, &mut area),
+            Err(ForceError::DegenerateTriangle { .. })
+        ));
+        s.tris[0].v[2] = s.r.len() as u32;
+        assert!(matches!(
+            vertex_areas(&s.r, &s.bx, &s.tris, &mut area),
+            Err(ForceError::NodeOutOfRange { .. })
+        ));
     }
 
     /// The next double above `x > 0` minus `x`.

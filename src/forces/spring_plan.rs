@@ -83,18 +83,35 @@ impl SpringPlan {
         edges: &[PeriodicEdge],
         params: &SpringParams,
     ) -> Result<SpringPlan, ForceError> {
+        let mut plan = SpringPlan {
+            n: 0,
+            edges: 0,
+            params: *params,
+            cells: EdgeList::default(),
+            ghosts: EdgeList::default(),
+        };
+        plan.remake(kinds, edges, params)?;
+        Ok(plan)
+    }
+
+    /// Makes the plan anew for `kinds`, `edges` and `params`, as [`SpringPlan::new`] does, in the
+    /// plan's own buffers (no allocation once they are large enough: the connectivity's edges change
+    /// every few steps of a moving tissue). On error the plan is left empty (no edges, no nodes).
+    pub fn remake<K: KindCode>(
+        &mut self,
+        kinds: &[K],
+        edges: &[PeriodicEdge],
+        params: &SpringParams,
+    ) -> Result<(), ForceError> {
+        self.clear();
         params.validate()?;
         let n = kinds.len();
-        let mut kind = Vec::with_capacity(n);
         for (node, k) in kinds.iter().enumerate() {
-            match NodeKind::from_code(k.code()) {
-                Some(c) => kind.push(c),
-                None => {
-                    return Err(ForceError::InvalidKind {
-                        node,
-                        code: k.code(),
-                    })
-                }
+            if NodeKind::from_code(k.code()).is_none() {
+                return Err(ForceError::InvalidKind {
+                    node,
+                    code: k.code(),
+                });
             }
         }
         if edges.len() > u32::MAX as usize {
@@ -104,30 +121,43 @@ impl SpringPlan {
                 found: edges.len(),
             });
         }
-        let (mut cells, mut ghosts) = (EdgeList::default(), EdgeList::default());
+        // Every code was checked above.
+        let kind = |i: usize| NodeKind::from_code(kinds[i].code()).unwrap_or(NodeKind::Ghost);
         for (e, edge) in edges.iter().enumerate() {
             for node in [edge.i as usize, edge.j as usize] {
                 if node >= n {
+                    self.clear();
                     return Err(ForceError::NodeOutOfRange { item: e, node });
                 }
             }
-            let (ki, kj) = (kind[edge.i as usize], kind[edge.j as usize]);
+            let (ki, kj) = (kind(edge.i as usize), kind(edge.j as usize));
             if ki.is_cell() && kj.is_cell() {
-                cells.push(edge, params.k * params.adhesion(ki, kj), e);
+                self.cells.push(edge, params.k * params.adhesion(ki, kj), e);
             } else {
-                ghosts.push(edge, params.k_ghost, e);
-                ghosts
+                self.ghosts.push(edge, params.k_ghost, e);
+                self.ghosts
                     .act
                     .push(u8::from(!ki.is_cell()) | (u8::from(!kj.is_cell()) << 1));
             }
         }
-        Ok(SpringPlan {
-            n,
-            edges: edges.len(),
-            params: *params,
-            cells,
-            ghosts,
-        })
+        self.n = n;
+        self.edges = edges.len();
+        self.params = *params;
+        Ok(())
+    }
+
+    /// No nodes, no edges; the buffers are kept.
+    fn clear(&mut self) {
+        self.n = 0;
+        self.edges = 0;
+        for l in [&mut self.cells, &mut self.ghosts] {
+            l.i.clear();
+            l.j.clear();
+            l.shift.clear();
+            l.k.clear();
+            l.act.clear();
+            l.orig.clear();
+        }
     }
 
     /// The number of nodes the plan was made for.
@@ -431,6 +461,62 @@ mod tests {
             assert_same(&s, &random, &q, &start);
         }
         assert!(beyond_seen > 0, "the cutoff was never exercised");
+    }
+
+    /// A plan made again in another plan's buffers (`remake`, what the model does when its
+    /// connectivity changes) is the plan `new` makes: the same counts and the same forces, bit for bit;
+    /// a refused remake leaves an empty plan that can be remade.
+    #[test]
+    fn a_remade_plan_is_a_new_plan() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let p = SpringParams::default();
+        let q = SpringParams {
+            k: 7.0,
+            p_same: 0.8,
+            p_diff: 0.3,
+            cutoff: 1.3,
+            k_ghost: 2.5,
+        };
+        let mut plan = SpringPlan::new(&[2u8], &[], &p).unwrap();
+        for (k, (nx, params)) in [(8, p), (6, q), (7, p), (6, p)].into_iter().enumerate() {
+            let mut s = lattice_3d(nx, 6, 3, 1);
+            perturb(&mut s, &mut rng, 0.3);
+            plan.remake(&s.kinds, &s.edges, &params).unwrap();
+            let fresh = SpringPlan::new(&s.kinds, &s.edges, &params).unwrap();
+            assert_eq!(plan.counts(), fresh.counts(), "system {k}");
+            assert_eq!((plan.len(), *plan.params()), (fresh.len(), params));
+            let rest: Vec<f64> = s.edges.iter().map(|_| rng.random_range(0.5..1.1)).collect();
+            let (mut a, mut b) = (vec![[0.0; 3]; s.r.len()], vec![[0.0; 3]; s.r.len()]);
+            let ua = plan
+                .forces(&s.r, &s.bx, RestLengths::PerEdge(&rest), &mut a)
+                .unwrap();
+            let ub = fresh
+                .forces(&s.r, &s.bx, RestLengths::PerEdge(&rest), &mut b)
+                .unwrap();
+            assert_eq!(
+                (ua.to_bits(), bits(&a)),
+                (ub.to_bits(), bits(&b)),
+                "system {k}"
+            );
+        }
+        let bad = [PeriodicEdge {
+            i: 0,
+            j: 2,
+            shift: [0, 0],
+        }];
+        assert_eq!(
+            plan.remake(&[2u8, 2], &bad, &p).unwrap_err(),
+            ForceError::NodeOutOfRange { item: 0, node: 2 }
+        );
+        assert_eq!((plan.len(), plan.counts()), (0, (0, 0)));
+        assert!(plan.remake(&[2u8, 9], &[], &p).is_err());
+        assert_eq!((plan.len(), plan.counts()), (0, (0, 0)));
+        let s = lattice_3d(6, 6, 3, 1);
+        plan.remake(&s.kinds, &s.edges, &p).unwrap();
+        assert_eq!(
+            plan.counts(),
+            SpringPlan::new(&s.kinds, &s.edges, &p).unwrap().counts()
+        );
     }
 
     #[test]

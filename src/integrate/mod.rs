@@ -17,6 +17,7 @@ pub use methods::{Method, METHOD_NAMES};
 use crate::error::{Error, Result};
 use crate::geometry::Vec3;
 use crate::lifecycle::{daughter_positions, division_plane, region, Proliferation, Region};
+use crate::mechanics::surface_areas;
 use crate::model::Model;
 use crate::tissue::{draw_cycle, CellState, Daughter, Kind};
 
@@ -57,6 +58,35 @@ struct Plan {
     apoptotic_removals: u64,
     onsets: Vec<usize>,
     divisions: Vec<(usize, Daughter, Daughter)>,
+}
+
+/// The indices of the edges of a connectivity that join an epithelial and a stromal cell, made again
+/// when the connectivity's generation or the node kinds change.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct MixedEdges {
+    generation: Option<u64>,
+    kinds: Vec<Kind>,
+    edges: Vec<u32>,
+}
+
+impl MixedEdges {
+    fn of(&mut self, conn: &crate::connectivity::Connectivity, kinds: &[Kind]) -> &[u32] {
+        if self.generation != Some(conn.generation()) || self.kinds != kinds {
+            self.edges.clear();
+            for (k, e) in conn.edges().iter().enumerate() {
+                let (ki, kj) = (kinds[e.i as usize], kinds[e.j as usize]);
+                if (ki == Kind::Stromal && kj == Kind::Epithelial)
+                    || (ki == Kind::Epithelial && kj == Kind::Stromal)
+                {
+                    self.edges.push(k as u32);
+                }
+            }
+            self.generation = Some(conn.generation());
+            self.kinds.clear();
+            self.kinds.extend_from_slice(kinds);
+        }
+        &self.edges
+    }
 }
 
 impl Model {
@@ -304,12 +334,13 @@ impl Model {
         };
         if turnover.anoikis {
             let mut anchored = vec![false; n];
-            for e in self.conn.edges() {
-                let (i, j) = (e.i as usize, e.j as usize);
-                let (ki, kj) = (t.kinds()[i], t.kinds()[j]);
-                if (ki == Kind::Stromal || kj == Kind::Stromal) && near(e) {
-                    anchored[i] = true;
-                    anchored[j] = true;
+            // Only an epithelial cell's flag is read: only the epithelial-stromal edges are measured.
+            let edges = self.conn.edges();
+            for &e in self.mixed_edges.of(&self.conn, t.kinds()) {
+                let e = &edges[e as usize];
+                if near(e) {
+                    anchored[e.i as usize] = true;
+                    anchored[e.j as usize] = true;
                 }
             }
             for i in 0..n {
@@ -320,36 +351,42 @@ impl Model {
             }
         }
         if turnover.density_death {
-            let (mut g, mut area) = (vec![0.0; n], vec![0.0; n]);
-            self.curvature(&mut g, &mut area)?;
-            let t = &self.tissue;
-            let mut apoptotic_neighbour = vec![false; n];
-            for e in self.conn.edges() {
-                let (i, j) = (e.i as usize, e.j as usize);
-                if t.states()[j] == CellState::Apoptotic {
-                    apoptotic_neighbour[i] = true;
-                }
-                if t.states()[i] == CellState::Apoptotic {
-                    apoptotic_neighbour[j] = true;
-                }
-            }
+            // The conditions that need no geometry first: most steps have no candidate, and then
+            // neither the areas nor the apoptotic neighbours are computed.
             let x_c = bx.lx / 2.0;
-            for i in 0..n {
-                if t.kinds()[i] == Kind::Epithelial
-                    && t.states()[i] != CellState::Apoptotic
-                    && !plan.remove[i]
-                    && t.ages()[i] > p.min_death_age
-                    && area[i] > 0.0
-                    && area[i] < p.critical_area
-                    && !apoptotic_neighbour[i]
-                    && region(
-                        t.positions()[i][0],
-                        x_c,
-                        p.proliferative_half_width,
-                        p.migratory_half_width,
-                    ) == Region::Death
-                {
-                    plan.onsets.push(i);
+            let candidates: Vec<usize> = (0..n)
+                .filter(|&i| {
+                    t.kinds()[i] == Kind::Epithelial
+                        && t.states()[i] != CellState::Apoptotic
+                        && !plan.remove[i]
+                        && t.ages()[i] > p.min_death_age
+                        && region(
+                            t.positions()[i][0],
+                            x_c,
+                            p.proliferative_half_width,
+                            p.migratory_half_width,
+                        ) == Region::Death
+                })
+                .collect();
+            if !candidates.is_empty() {
+                let mut area = vec![0.0; n];
+                surface_areas(&self.tissue, &self.conn, &mut area)?;
+                let t = &self.tissue;
+                let mut apoptotic_neighbour = vec![false; n];
+                let any_apoptotic = t.states().contains(&CellState::Apoptotic);
+                for e in self.conn.edges().iter().filter(|_| any_apoptotic) {
+                    let (i, j) = (e.i as usize, e.j as usize);
+                    if t.states()[j] == CellState::Apoptotic {
+                        apoptotic_neighbour[i] = true;
+                    }
+                    if t.states()[i] == CellState::Apoptotic {
+                        apoptotic_neighbour[j] = true;
+                    }
+                }
+                for i in candidates {
+                    if area[i] > 0.0 && area[i] < p.critical_area && !apoptotic_neighbour[i] {
+                        plan.onsets.push(i);
+                    }
                 }
             }
         }
@@ -501,5 +538,46 @@ pub(crate) fn z_anchor_force(on: bool, f: &[Vec3], kinds: &[Kind]) -> f64 {
         sum / count as f64
     } else {
         0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::file::Scene;
+    use crate::scene::run::build_model;
+
+    /// The anoikis test's epithelial-stromal edges, kept per connectivity generation, are at every step
+    /// of a renewing tissue (repairs, divisions, deaths, anoikis) those of the current edge list.
+    #[test]
+    fn the_kept_epithelial_stromal_edges_follow_the_connectivity() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/renewing.toml");
+        let scene = Scene::load(std::path::Path::new(path)).unwrap();
+        let v = scene.variants.iter().find(|v| v.name == "base").unwrap();
+        let mut m = build_model(&scene, v, 2).unwrap();
+        let mut generations = std::collections::BTreeSet::new();
+        for _ in 0..1500 {
+            m.step(1).unwrap();
+            let kinds = m.tissue.kinds().to_vec();
+            let want: Vec<u32> = m
+                .conn
+                .edges()
+                .iter()
+                .enumerate()
+                .filter(|(_, e)| {
+                    let (a, b) = (kinds[e.i as usize], kinds[e.j as usize]);
+                    matches!(
+                        (a, b),
+                        (Kind::Epithelial, Kind::Stromal) | (Kind::Stromal, Kind::Epithelial)
+                    )
+                })
+                .map(|(k, _)| k as u32)
+                .collect();
+            let got = m.mixed_edges.of(&m.conn, &kinds).to_vec();
+            assert_eq!(got, want, "at t = {}", m.tissue.time());
+            generations.insert(m.conn.generation());
+        }
+        assert!(m.events.anoikis_removals > 0 && m.events.divisions > 0);
+        assert!(generations.len() > 100, "{} generations", generations.len());
     }
 }
