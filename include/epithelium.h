@@ -50,58 +50,6 @@
 #define EPI_APOPTOTIC 2
 
 /**
- * Smallest and largest accepted image side, in pixels.
- */
-#define MIN_SIDE 64
-
-#define MAX_SIDE 16384
-
-/**
- * Largest accepted number of bins along one axis of a histogram.
- */
-#define MAX_BINS 100000
-
-/**
- * Alpha of the histogram fills.
- */
-#define HIST_ALPHA 0.40
-
-/**
- * Alpha of the shaded bands.
- */
-#define BAND_ALPHA 0.22
-
-/**
- * Width (CD) of the x and y bins of the z distributions.
- */
-#define XY_BIN 0.25
-
-/**
- * Height (CD) of the z bins of the z distributions.
- */
-#define Z_BIN 0.02
-
-/**
- * The z distributions cover `z_ref +- Z_HALF` (CD).
- */
-#define Z_HALF 2.5
-
-/**
- * A cell's speed in a bin is kept when it was tracked there for at least this long (h).
- */
-#define MIN_BIN_TIME 1.0
-
-/**
- * Marks "no sister" in [`Tissue::sisters`].
- */
-#define NO_SISTER UINT64_MAX
-
-/**
- * An opaque RGB colour.
- */
-typedef struct Color Color;
-
-/**
  * Opaque handle to a host-owned force field (`src/host.rs`): the host keeps its nodes and its time
  * stepping and asks for the model forces once per step with `epi_field_compute`. Create with
  * `epi_field_new`, release with `epi_field_free`. One field must not be used from two threads at once.
@@ -305,12 +253,6 @@ typedef struct {
    */
   uint64_t reserved[8];
 } epi_field_report;
-
-/**
- * Local indices of the face opposite vertex `k`, ordered so that the face normal points at `k`
- * (an even permutation of the tetrahedron with `k` last).
- */
-#define FACE { { 1, 3, 2, }, { 0, 2, 3, }, { 0, 3, 1, }, { 0, 1, 2, }, }
 
 /**
  * Success.

@@ -74,3 +74,56 @@ fn header_declares_the_abi_contract() {
         assert!(GENERATED.contains(name), "header lacks `{name}`");
     }
 }
+
+/// Every name the header declares is the library's: macros `EPI_*` (and the include guard), types and
+/// functions `epi_*`. cbindgen sees every `pub` item of the crate, so a public Rust constant elsewhere
+/// (a plot's image size, a histogram bin) would otherwise land in the C namespace of every includer.
+#[test]
+fn header_declares_only_prefixed_names() {
+    let mut names = Vec::new();
+    let mut in_comment = false;
+    for line in GENERATED.lines() {
+        let t = line.trim();
+        if in_comment {
+            in_comment = !t.contains("*/");
+            continue;
+        }
+        if t.starts_with("/*") {
+            in_comment = !t.contains("*/");
+            continue;
+        }
+        let ident = |s: &str| -> String {
+            s.trim_matches(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+                .to_string()
+        };
+        if let Some(rest) = t.strip_prefix("#define ") {
+            names.push(("macro", ident(rest.split_whitespace().next().unwrap_or(""))));
+        } else if t.starts_with("typedef ") && t.ends_with(';') {
+            let name = match t.find("(*") {
+                Some(k) => ident(&t[k + 2..t[k..].find(')').map_or(t.len(), |e| k + e)]),
+                None => ident(t.split_whitespace().last().unwrap_or("")),
+            };
+            names.push(("type", name));
+        } else if t.starts_with("} ") && t.ends_with(';') {
+            names.push(("type", ident(&t[2..])));
+        } else if !line.starts_with([' ', '#', '}', '{'])
+            && !t.starts_with("typedef")
+            && !t.starts_with("extern")
+            && t.contains('(')
+        {
+            let head = &t[..t.find('(').unwrap()];
+            names.push(("function", ident(head.split_whitespace().last().unwrap_or(""))));
+        }
+    }
+    let count = |kind: &str| names.iter().filter(|(k, _)| *k == kind).count();
+    // The parse found the declarations (not vacuous): the ABI has dozens of functions and macros.
+    assert!(count("function") > 40 && count("macro") > 10 && count("type") > 5, "{names:?}");
+    let foreign: Vec<_> = names
+        .iter()
+        .filter(|(kind, n)| match *kind {
+            "macro" => !(n.starts_with("EPI_") || n == "EPITHELIUM_H"),
+            _ => !n.starts_with("epi_"),
+        })
+        .collect();
+    assert!(foreign.is_empty(), "names without the library's prefix in the header: {foreign:?}");
+}

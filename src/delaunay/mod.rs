@@ -184,7 +184,7 @@ impl TetFace {
 
 /// Local indices of the face opposite vertex `k`, ordered so that the face normal points at `k`
 /// (an even permutation of the tetrahedron with `k` last).
-pub const FACE: [[usize; 3]; 4] = [[1, 3, 2], [0, 2, 3], [0, 3, 1], [0, 1, 2]];
+pub(crate) const FACE: [[usize; 3]; 4] = [[1, 3, 2], [0, 2, 3], [0, 3, 1], [0, 1, 2]];
 
 /// Why a triangulation could not be built.
 #[derive(Clone, Debug, PartialEq)]

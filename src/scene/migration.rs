@@ -31,13 +31,13 @@ use crate::error::{Error, Result};
 use crate::tissue::{Kind, Tissue};
 
 /// Width (CD) of the x and y bins of the z distributions.
-pub const XY_BIN: f64 = 0.25;
+pub(crate) const XY_BIN: f64 = 0.25;
 /// Height (CD) of the z bins of the z distributions.
-pub const Z_BIN: f64 = 0.02;
+pub(crate) const Z_BIN: f64 = 0.02;
 /// The z distributions cover `z_ref +- Z_HALF` (CD).
-pub const Z_HALF: f64 = 2.5;
+pub(crate) const Z_HALF: f64 = 2.5;
 /// A cell's speed in a bin is kept when it was tracked there for at least this long (h).
-pub const MIN_BIN_TIME: f64 = 1.0;
+pub(crate) const MIN_BIN_TIME: f64 = 1.0;
 
 /// What to measure, from the scene's `[measure.migration]` table.
 #[derive(Clone, Copy, Debug, PartialEq)]

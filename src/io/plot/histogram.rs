@@ -6,7 +6,7 @@ use super::colors::series_color;
 use super::{check_finite, Figure, PlotError};
 
 /// Alpha of the histogram fills.
-pub const HIST_ALPHA: f32 = 0.40;
+pub(crate) const HIST_ALPHA: f32 = 0.40;
 
 /// One group of raw values.
 #[derive(Clone, Debug)]

@@ -6,7 +6,7 @@ use super::colors::series_color;
 use super::{check_finite, Figure, PlotError};
 
 /// Alpha of the shaded bands.
-pub const BAND_ALPHA: f32 = 0.22;
+pub(crate) const BAND_ALPHA: f32 = 0.22;
 
 /// One named curve, drawn in the order of its points, optionally with a band.
 #[derive(Clone, Debug)]

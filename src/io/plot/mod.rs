@@ -46,16 +46,16 @@ pub use axis::Scale;
 pub use canvas::{Canvas, Color, Rect};
 pub use colors::{series_color, ColorMap, PALETTE};
 pub use heatmap::{contour_segments, HeatMap, CONTOUR_COLOR};
-pub use histogram::{HistGroup, Histogram, HIST_ALPHA};
+pub use histogram::{HistGroup, Histogram};
 pub use intervals::{IntervalGroup, IntervalPlot, IntervalStyle};
-pub use line::{LinePlot, Series, BAND_ALPHA};
+pub use line::{LinePlot, Series};
 
 use std::fmt;
 use std::path::{Path, PathBuf};
 
 /// Smallest and largest accepted image side, in pixels.
-pub const MIN_SIDE: u32 = 64;
-pub const MAX_SIDE: u32 = 16384;
+pub(crate) const MIN_SIDE: u32 = 64;
+pub(crate) const MAX_SIDE: u32 = 16384;
 
 /// Everything that can go wrong while drawing or writing a figure.
 #[derive(Debug)]
@@ -157,7 +157,7 @@ fn check_span(what: &str, lo: f64, hi: f64) -> Result<(), PlotError> {
 }
 
 /// Largest accepted number of bins along one axis of a histogram.
-pub const MAX_BINS: usize = 100_000;
+pub(crate) const MAX_BINS: usize = 100_000;
 
 fn check_size(width: u32, height: u32) -> Result<(), PlotError> {
     if (MIN_SIDE..=MAX_SIDE).contains(&width) && (MIN_SIDE..=MAX_SIDE).contains(&height) {

@@ -1,6 +1,8 @@
 //! Tests: rendering (decoded back from PNG), colours where expected, error paths,
 //! determinism, atomic writes.
 
+use super::histogram::HIST_ALPHA;
+use super::line::BAND_ALPHA;
 use super::*;
 use std::path::PathBuf;
 
