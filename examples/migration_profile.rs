@@ -31,7 +31,11 @@ fn main() -> ExitCode {
 fn run(path: &str, variant: &str, times: &str) -> Result<(), String> {
     let times: Vec<f64> = times
         .split(',')
-        .map(|s| s.trim().parse::<f64>().map_err(|e| format!("time `{s}`: {e}")))
+        .map(|s| {
+            s.trim()
+                .parse::<f64>()
+                .map_err(|e| format!("time `{s}`: {e}"))
+        })
         .collect::<Result<_, _>>()?;
     let scene = Scene::load(std::path::Path::new(path)).map_err(|e| e.to_string())?;
     let v = scene
@@ -62,7 +66,9 @@ fn run(path: &str, variant: &str, times: &str) -> Result<(), String> {
             ev.anoikis_removals - last.anoikis_removals,
         );
         last = ev;
-        println!("  x bin  cells  mean A  A<crit  mean z   sd z  stroma z  mean|G|  apoptotic  per CD^2");
+        println!(
+            "  x bin  cells  mean A  A<crit  mean z   sd z  stroma z  mean|G|  apoptotic  per CD^2"
+        );
         let bx = t.periodic_box();
         let bins = bx.lx.round().max(1.0) as usize;
         let bin = |i: usize| ((t.positions()[i][0] / bx.lx * bins as f64) as usize).min(bins - 1);

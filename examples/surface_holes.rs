@@ -64,7 +64,7 @@ fn cells_only_surface(m: &Model) -> Vec<PeriodicTriangle> {
             shift: [0, 1, 2].map(|k| [key[k].1[0] - b[0], key[k].1[1] - b[1]]),
         });
     }
-    out.sort_by(|a, b| (a.v, a.shift).cmp(&(b.v, b.shift)));
+    out.sort_by_key(|t| (t.v, t.shift));
     out.dedup();
     out
 }

@@ -86,8 +86,10 @@ fn a_tall_spike_relaxes() {
 /// and stays finite.
 #[test]
 fn large_beta_still_flattens() {
-    let mut p = Params::default();
-    p.beta = 40.0;
+    let p = Params {
+        beta: 40.0,
+        ..Params::default()
+    };
     let t = new_lattice(size([8, 10, 2, 1]), [0.1; 3], p, 2).unwrap();
     let mut m = Model::new(t).unwrap();
     let g0 = mean_abs_g(&m);
@@ -140,11 +142,13 @@ fn a_compressed_tissue_relaxes_its_springs() {
 /// is taken or cleanly refused, nothing goes non-finite.
 #[test]
 fn very_close_daughters_stay_finite() {
-    let mut p = Params::default();
-    p.division_separation = 1e-3;
-    p.cycle_min = 0.05;
-    p.cycle_max = 0.1;
-    p.beta = 0.0; // the division itself is the hard part here, not S^E (README, Known problems)
+    let p = Params {
+        division_separation: 1e-3,
+        cycle_min: 0.05,
+        cycle_max: 0.1,
+        beta: 0.0, // the division itself is the hard part here, not S^E (README, Known problems)
+        ..Params::default()
+    };
     let t = new_lattice(size([8, 10, 2, 1]), [0.05; 3], p, 4).unwrap();
     let mut m = Model::new(t).unwrap();
     let mut o = *m.options();

@@ -112,12 +112,18 @@ fn header_declares_only_prefixed_names() {
             && t.contains('(')
         {
             let head = &t[..t.find('(').unwrap()];
-            names.push(("function", ident(head.split_whitespace().last().unwrap_or(""))));
+            names.push((
+                "function",
+                ident(head.split_whitespace().last().unwrap_or("")),
+            ));
         }
     }
     let count = |kind: &str| names.iter().filter(|(k, _)| *k == kind).count();
     // The parse found the declarations (not vacuous): the ABI has dozens of functions and macros.
-    assert!(count("function") > 40 && count("macro") > 10 && count("type") > 5, "{names:?}");
+    assert!(
+        count("function") > 40 && count("macro") > 10 && count("type") > 5,
+        "{names:?}"
+    );
     let foreign: Vec<_> = names
         .iter()
         .filter(|(kind, n)| match *kind {
@@ -125,5 +131,8 @@ fn header_declares_only_prefixed_names() {
             _ => !n.starts_with("epi_"),
         })
         .collect();
-    assert!(foreign.is_empty(), "names without the library's prefix in the header: {foreign:?}");
+    assert!(
+        foreign.is_empty(),
+        "names without the library's prefix in the header: {foreign:?}"
+    );
 }

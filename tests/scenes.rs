@@ -1,7 +1,7 @@
 //! The paper's scenes, shortened where the full run is too slow for the test suite, against the figures'
 //! claims; the command-line program end to end.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use epithelium::scene::file::Scene;
@@ -22,9 +22,9 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
-fn run(s: &Scene, out: &PathBuf, realisations: u32, duration: f64) -> SceneResult {
+fn run(s: &Scene, out: &Path, realisations: u32, duration: f64) -> SceneResult {
     let cfg = RunConfig {
-        out: out.clone(),
+        out: out.to_path_buf(),
         realisations: Some(realisations),
         seed: None,
         duration: Some(duration),

@@ -24,6 +24,11 @@ use super::update::{Mesh, Undo};
 use super::{Offset, PeriodicDelaunay, FACE};
 use crate::geometry::Vec3;
 
+/// A face of a cavity's boundary: the cavity tetrahedron, the face's local index, the new tetrahedron
+/// joined to the face (in the seed's frame), the neighbour outside with its shift into that frame, and
+/// the shift of the neighbour's entry pointing back at the cavity tetrahedron.
+type BoundaryFace = (u32, usize, [Image; 4], (u32, Offset), Offset);
+
 #[inline]
 fn add(a: Offset, b: Offset) -> Offset {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
@@ -147,7 +152,7 @@ impl PeriodicDelaunay {
         // Boundary faces: (cavity tetrahedron, the face's local index, the new tetrahedron q joined to the
         // face in the seed's frame, the neighbour outside with its shift into that frame, and the shift
         // of the neighbour's entry pointing back at the cavity tetrahedron).
-        let mut boundary: Vec<(u32, usize, [Image; 4], (u32, Offset), Offset)> = Vec::new();
+        let mut boundary: Vec<BoundaryFace> = Vec::new();
         let mut i = 0;
         while i < cavity.len() {
             let t = cavity[i];
@@ -200,7 +205,7 @@ impl PeriodicDelaunay {
                 }
                 None => return Err(self.abort(mesh, "inconsistent adjacency")),
             }
-            for j in 0..4 {
+            for (j, aj) in a.iter_mut().enumerate() {
                 if j == k {
                     continue;
                 }
@@ -210,7 +215,7 @@ impl PeriodicDelaunay {
                 let key = [e[0], e[1]];
                 match edge_face.remove(&key) {
                     Some((other, oj)) => {
-                        a[j] = (other, [0; 3]);
+                        *aj = (other, [0; 3]);
                         mesh.adj[other as usize][oj] = (slot, [0; 3]);
                     }
                     None => {

@@ -715,79 +715,6 @@ pub unsafe extern "C" fn epi_tissue_curvature(
     })
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn last() -> String {
-        unsafe {
-            CStr::from_ptr(epi_last_error())
-                .to_string_lossy()
-                .into_owned()
-        }
-    }
-
-    #[test]
-    fn last_error_is_per_thread() {
-        unsafe {
-            let mut t: *mut epi_tissue = std::ptr::null_mut();
-            assert_eq!(
-                epi_tissue_new_lattice(8, 7, 2, 1, std::ptr::null(), std::ptr::null(), 1, &mut t),
-                EPI_ERR_INVALID_ARGUMENT
-            );
-        }
-        let mine = last();
-        assert!(mine.contains("`ny` = 7"), "{mine}");
-        let theirs = std::thread::spawn(|| {
-            let before = last();
-            let s = unsafe { epi_params_set(std::ptr::null_mut(), std::ptr::null(), 0.0) };
-            (before, s, last())
-        })
-        .join()
-        .unwrap();
-        assert_eq!(theirs.0, "", "a new thread starts with no message");
-        assert_eq!(theirs.1, EPI_ERR_NULL);
-        assert!(theirs.2.contains("`p`"), "{}", theirs.2);
-        assert_eq!(
-            last(),
-            mine,
-            "another thread's failure left this thread's message alone"
-        );
-    }
-
-    #[test]
-    fn panics_become_status() {
-        let s = boundary("f", || panic!("boom"));
-        assert_eq!(s, EPI_ERR_PANIC);
-        assert!(last().contains("boom"));
-    }
-
-    #[test]
-    fn lattice_roundtrip_and_errors() {
-        unsafe {
-            let mut t: *mut epi_tissue = std::ptr::null_mut();
-            assert_eq!(
-                epi_tissue_new_lattice(8, 9, 2, 1, std::ptr::null(), std::ptr::null(), 1, &mut t),
-                EPI_ERR_INVALID_ARGUMENT
-            );
-            assert!(last().contains("ny"), "{}", last());
-            assert!(t.is_null());
-            assert_eq!(
-                epi_tissue_new_lattice(8, 10, 2, 1, std::ptr::null(), std::ptr::null(), 1, &mut t),
-                EPI_OK
-            );
-            assert_eq!(epi_tissue_len(t), 320);
-            let mut xyz = vec![0.0; 959];
-            assert_eq!(
-                epi_tissue_positions(t, xyz.as_mut_ptr(), xyz.len()),
-                EPI_ERR_BUFFER_TOO_SMALL
-            );
-            assert!(last().contains("960"), "{}", last());
-            epi_tissue_free(t);
-        }
-    }
-}
-
 // ---- stepping, user forces, scene switches ------------------------------------------------------------
 
 /// Advances `nsteps` steps of forward Euler (`dt` of the parameters), events included, in the order of
@@ -1270,4 +1197,77 @@ pub unsafe extern "C" fn epi_field_surface(
             "triangles",
         )
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn last() -> String {
+        unsafe {
+            CStr::from_ptr(epi_last_error())
+                .to_string_lossy()
+                .into_owned()
+        }
+    }
+
+    #[test]
+    fn last_error_is_per_thread() {
+        unsafe {
+            let mut t: *mut epi_tissue = std::ptr::null_mut();
+            assert_eq!(
+                epi_tissue_new_lattice(8, 7, 2, 1, std::ptr::null(), std::ptr::null(), 1, &mut t),
+                EPI_ERR_INVALID_ARGUMENT
+            );
+        }
+        let mine = last();
+        assert!(mine.contains("`ny` = 7"), "{mine}");
+        let theirs = std::thread::spawn(|| {
+            let before = last();
+            let s = unsafe { epi_params_set(std::ptr::null_mut(), std::ptr::null(), 0.0) };
+            (before, s, last())
+        })
+        .join()
+        .unwrap();
+        assert_eq!(theirs.0, "", "a new thread starts with no message");
+        assert_eq!(theirs.1, EPI_ERR_NULL);
+        assert!(theirs.2.contains("`p`"), "{}", theirs.2);
+        assert_eq!(
+            last(),
+            mine,
+            "another thread's failure left this thread's message alone"
+        );
+    }
+
+    #[test]
+    fn panics_become_status() {
+        let s = boundary("f", || panic!("boom"));
+        assert_eq!(s, EPI_ERR_PANIC);
+        assert!(last().contains("boom"));
+    }
+
+    #[test]
+    fn lattice_roundtrip_and_errors() {
+        unsafe {
+            let mut t: *mut epi_tissue = std::ptr::null_mut();
+            assert_eq!(
+                epi_tissue_new_lattice(8, 9, 2, 1, std::ptr::null(), std::ptr::null(), 1, &mut t),
+                EPI_ERR_INVALID_ARGUMENT
+            );
+            assert!(last().contains("ny"), "{}", last());
+            assert!(t.is_null());
+            assert_eq!(
+                epi_tissue_new_lattice(8, 10, 2, 1, std::ptr::null(), std::ptr::null(), 1, &mut t),
+                EPI_OK
+            );
+            assert_eq!(epi_tissue_len(t), 320);
+            let mut xyz = vec![0.0; 959];
+            assert_eq!(
+                epi_tissue_positions(t, xyz.as_mut_ptr(), xyz.len()),
+                EPI_ERR_BUFFER_TOO_SMALL
+            );
+            assert!(last().contains("960"), "{}", last());
+            epi_tissue_free(t);
+        }
+    }
 }

@@ -613,7 +613,7 @@ mod tests {
             vertex_areas(&s.r, &s.bx, &s.tris, &mut got).unwrap();
             let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&got), bits(&want), "sheet {k}");
-            assert_eq!(got.iter().any(|&a| a == 0.0), k % 2 == 1);
+            assert_eq!(got.contains(&0.0), k % 2 == 1);
         }
         let mut s = triangular_sheet(6, 6);
         let mut area = vec![0.0; s.r.len()];
@@ -661,6 +661,7 @@ mod tests {
             };
             let len = rng.random_range(-11.5f64..11.5).exp();
             let (y, x) = (len * th.sin(), len * th.cos());
+            #[allow(clippy::neg_cmp_op_on_partial_ord)] // NaN too
             if !(y > 0.0) {
                 continue;
             }

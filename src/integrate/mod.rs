@@ -343,8 +343,8 @@ impl Model {
                     anchored[e.j as usize] = true;
                 }
             }
-            for i in 0..n {
-                if t.kinds()[i] == Kind::Epithelial && !anchored[i] && !plan.remove[i] {
+            for (i, &anchored) in anchored.iter().enumerate() {
+                if t.kinds()[i] == Kind::Epithelial && !anchored && !plan.remove[i] {
                     plan.remove[i] = true;
                     plan.anoikis += 1;
                 }
