@@ -272,6 +272,24 @@ fn corners(r: &[Vec3], bx: &PeriodicBox, t: &PeriodicTriangle) -> [Vec3; 3] {
     ]
 }
 
+/// `|(p1 - p0) x (p2 - p0)|^2` of triangle `t` (number `ti`), as the angle pass computes it, or
+/// [`ForceError::DegenerateTriangle`] when it is not positive and finite.
+#[inline]
+fn twice_area_squared(
+    r: &[Vec3],
+    bx: &PeriodicBox,
+    t: &PeriodicTriangle,
+    ti: usize,
+) -> Result<f64, ForceError> {
+    let [p0, p1, p2] = corners(r, bx, t);
+    let c = cross(sub(p1, p0), sub(p2, p0));
+    let c2 = dot(c, c);
+    if !(c2 > 0.0 && c2.is_finite()) {
+        return Err(ForceError::DegenerateTriangle { triangle: ti });
+    }
+    Ok(c2)
+}
+
 /// Checks the triangles' node indices.
 fn check_triangles(n: usize, tris: &[PeriodicTriangle]) -> Result<(), ForceError> {
     for (item, t) in tris.iter().enumerate() {
@@ -355,13 +373,7 @@ pub fn vertex_areas(
     check_triangles(r.len(), tris)?;
     area.fill(0.0);
     for (ti, t) in tris.iter().enumerate() {
-        let [p0, p1, p2] = corners(r, bx, t);
-        let c = cross(sub(p1, p0), sub(p2, p0));
-        let c2 = dot(c, c);
-        if !(c2 > 0.0 && c2.is_finite()) {
-            return Err(ForceError::DegenerateTriangle { triangle: ti });
-        }
-        let third = c2.sqrt() / 6.0;
+        let third = twice_area_squared(r, bx, t, ti)?.sqrt() / 6.0;
         for &v in &t.v {
             area[v as usize] += third;
         }
@@ -466,12 +478,7 @@ pub fn add_curvature_gradients(
     check_len("out", out.len(), n)?;
     check_triangles(n, tris)?;
     for (ti, t) in tris.iter().enumerate() {
-        let [p0, p1, p2] = corners(r, bx, t);
-        let c = cross(sub(p1, p0), sub(p2, p0));
-        let c2 = dot(c, c);
-        if !(c2 > 0.0 && c2.is_finite()) {
-            return Err(ForceError::DegenerateTriangle { triangle: ti });
-        }
+        twice_area_squared(r, bx, t, ti)?;
     }
     assemble(r, bx, tris, coef, out)
 }

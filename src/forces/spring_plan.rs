@@ -393,6 +393,15 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
+    /// Parameters other than the defaults.
+    const OTHER: SpringParams = SpringParams {
+        k: 7.0,
+        p_same: 0.8,
+        p_diff: 0.3,
+        cutoff: 1.3,
+        k_ghost: 2.5,
+    };
+
     fn bits(f: &[Vec3]) -> Vec<[u64; 3]> {
         f.iter().map(|v| v.map(f64::to_bits)).collect()
     }
@@ -451,13 +460,7 @@ mod tests {
             assert_same(&s, &random, &p, &start);
             assert_same(&s, &vec![1.0; s.edges.len()], &p, &vec![[0.0; 3]; n]);
             // Other parameters, and i32 kinds.
-            let q = SpringParams {
-                k: 7.0,
-                p_same: 0.8,
-                p_diff: 0.3,
-                cutoff: 1.3,
-                k_ghost: 2.5,
-            };
+            let q = OTHER;
             assert_same(&s, &random, &q, &start);
         }
         assert!(beyond_seen > 0, "the cutoff was never exercised");
@@ -470,13 +473,7 @@ mod tests {
     fn a_remade_plan_is_a_new_plan() {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let p = SpringParams::default();
-        let q = SpringParams {
-            k: 7.0,
-            p_same: 0.8,
-            p_diff: 0.3,
-            cutoff: 1.3,
-            k_ghost: 2.5,
-        };
+        let q = OTHER;
         let mut plan = SpringPlan::new(&[2u8], &[], &p).unwrap();
         for (k, (nx, params)) in [(8, p), (6, q), (7, p), (6, p)].into_iter().enumerate() {
             let mut s = lattice_3d(nx, 6, 3, 1);
