@@ -16,7 +16,7 @@ use crate::forces::spring_plan::{RestLengths, SpringPlan};
 use crate::forces::{ForceError, KindCode, NodeKind};
 use crate::geometry::{PeriodicBox, Vec3};
 use crate::params::Params;
-use crate::tissue::{CellState, Kind, Tissue, NO_SISTER};
+use crate::tissue::{CellState, Kind, Tissue};
 
 impl KindCode for Kind {
     #[inline]
@@ -175,15 +175,10 @@ pub fn fill_rest_lengths(t: &Tissue, conn: &Connectivity, rest: &mut Vec<f64>) {
         rest.resize(conn.edges().len(), p.rest_length);
         return;
     }
-    let (ids, sisters, ages, states) = (t.ids(), t.sisters(), t.ages(), t.states());
-    // An edge's rest length differs from `rest_length` only at an apoptotic end or between sisters
-    // younger than `t_grow` (the rule reads the first end's age): the rule runs for the edges at such a
-    // node, the others keep `rest_length` (what the rule gives them: `rest_length * 1`).
-    let special: Vec<bool> = (0..t.len())
-        .map(|i| {
-            states[i] == CellState::Apoptotic || (sisters[i] != NO_SISTER && ages[i] < rp.t_grow)
-        })
-        .collect();
+    let (ids, sisters, ages) = (t.ids(), t.sisters(), t.ages());
+    // The rule runs for the edges at a node where it can differ (`has_special_rest_length`); the
+    // others keep `rest_length`, which is what the rule gives them (`rest_length * 1`).
+    let special: Vec<bool> = (0..t.len()).map(|i| t.has_special_rest_length(i)).collect();
     rest.extend(conn.edges().iter().map(|e| {
         let (i, j) = (e.i as usize, e.j as usize);
         if !(special[i] || special[j]) {

@@ -318,16 +318,17 @@ impl Tissue {
     pub fn sisters(&self) -> &[u64] {
         &self.sister
     }
-    /// Whether any edge can have a rest length other than `rest_length`: an apoptotic cell, or sisters
-    /// still within their growth time. When false the force evaluation skips the per-edge rules.
+    /// Whether an edge at node `i` can have a rest length other than `rest_length`: `i` is apoptotic,
+    /// or has a sister and is still within the growth time (the sister rule reads an edge's first end's
+    /// age, and sisters have one age).
+    pub fn has_special_rest_length(&self, i: usize) -> bool {
+        self.state[i] == CellState::Apoptotic
+            || (self.sister[i] != NO_SISTER && self.age[i] < self.params.growth_time)
+    }
+    /// Whether any edge can have a rest length other than `rest_length` (some node's
+    /// [`Tissue::has_special_rest_length`]). When false the force evaluation skips the per-edge rules.
     pub fn has_special_rest_lengths(&self) -> bool {
-        let grow = self.params.growth_time;
-        self.state.contains(&CellState::Apoptotic)
-            || self
-                .sister
-                .iter()
-                .zip(&self.age)
-                .any(|(&s, &a)| s != NO_SISTER && a < grow)
+        (0..self.len()).any(|i| self.has_special_rest_length(i))
     }
     /// Cell-cycle durations (h).
     pub fn cycles(&self) -> &[f64] {

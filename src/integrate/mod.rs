@@ -373,14 +373,15 @@ impl Model {
                 surface_areas(&self.tissue, &self.conn, &mut area)?;
                 let t = &self.tissue;
                 let mut apoptotic_neighbour = vec![false; n];
-                let any_apoptotic = t.states().contains(&CellState::Apoptotic);
-                for e in self.conn.edges().iter().filter(|_| any_apoptotic) {
-                    let (i, j) = (e.i as usize, e.j as usize);
-                    if t.states()[j] == CellState::Apoptotic {
-                        apoptotic_neighbour[i] = true;
-                    }
-                    if t.states()[i] == CellState::Apoptotic {
-                        apoptotic_neighbour[j] = true;
+                if t.states().contains(&CellState::Apoptotic) {
+                    for e in self.conn.edges() {
+                        let (i, j) = (e.i as usize, e.j as usize);
+                        if t.states()[j] == CellState::Apoptotic {
+                            apoptotic_neighbour[i] = true;
+                        }
+                        if t.states()[i] == CellState::Apoptotic {
+                            apoptotic_neighbour[j] = true;
+                        }
                     }
                 }
                 for i in candidates {
