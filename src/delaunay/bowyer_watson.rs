@@ -125,6 +125,20 @@ pub(crate) fn filtered_orient3d(
     d: [f64; 3],
     delta: f64,
 ) -> Option<i32> {
+    let (det, bound) = orient3d_bounded(a, b, c, d, delta);
+    certain(det, bound)
+}
+
+/// `orient3d(a, b, c, d)` evaluated in floating point on the rounded coordinates, and the bound of
+/// [`filtered_orient3d`] on its distance to the exact value at the exact points.
+#[inline(always)]
+pub(crate) fn orient3d_bounded(
+    a: [f64; 3],
+    b: [f64; 3],
+    c: [f64; 3],
+    d: [f64; 3],
+    delta: f64,
+) -> (f64, f64) {
     let (adx, ady, adz) = (a[0] - d[0], a[1] - d[1], a[2] - d[2]);
     let (bdx, bdy, bdz) = (b[0] - d[0], b[1] - d[1], b[2] - d[2]);
     let (cdx, cdy, cdz) = (c[0] - d[0], c[1] - d[1], c[2] - d[2]);
@@ -144,7 +158,7 @@ pub(crate) fn filtered_orient3d(
             max_abs([adx, ady, adz, bdx, bdy, bdz, cdx, cdy, cdz]) * (1.0 + 4.0 * U) + 2.0 * delta;
         bound += 36.0 * delta * m * m;
     }
-    certain(det, bound)
+    (det, bound)
 }
 
 /// The sign of `insphere(a, b, c, d, e)` (robust's) if floating point certifies it for the exact points,
@@ -164,6 +178,21 @@ pub(crate) fn filtered_insphere(
     e: [f64; 3],
     delta: f64,
 ) -> Option<i32> {
+    let (det, bound) = insphere_bounded(a, b, c, d, e, delta);
+    certain(det, bound)
+}
+
+/// `insphere(a, b, c, d, e)` evaluated in floating point on the rounded coordinates, and the bound of
+/// [`filtered_insphere`] on its distance to the exact value at the exact points.
+#[inline(always)]
+pub(crate) fn insphere_bounded(
+    a: [f64; 3],
+    b: [f64; 3],
+    c: [f64; 3],
+    d: [f64; 3],
+    e: [f64; 3],
+    delta: f64,
+) -> (f64, f64) {
     let (aex, aey, aez) = (a[0] - e[0], a[1] - e[1], a[2] - e[2]);
     let (bex, bey, bez) = (b[0] - e[0], b[1] - e[1], b[2] - e[2]);
     let (cex, cey, cez) = (c[0] - e[0], c[1] - e[1], c[2] - e[2]);
@@ -220,7 +249,7 @@ pub(crate) fn filtered_insphere(
         let m2 = m * m;
         bound += 720.0 * delta * m2 * m2;
     }
-    certain(det, bound)
+    (det, bound)
 }
 
 /// The sign of `det` if it exceeds `bound` (itself rounded: a relative slack far above its own rounding,

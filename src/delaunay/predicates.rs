@@ -39,6 +39,7 @@
 //! translation, so this tie-break is periodic as well. (The build also rejects boxes in which a
 //! triangulation sphere could carry two images of one node, see `DelaunayError::BoxTooSmall`.)
 
+use super::bowyer_watson::{insphere_bounded, orient3d_bounded};
 use super::expansion::{self as ex, Expansion};
 use std::cmp::Ordering;
 
@@ -66,7 +67,7 @@ struct Fe {
 }
 
 impl Fe {
-    #[inline]
+    #[inline(always)]
     fn add(self, o: Fe) -> Fe {
         let v = self.v + o.v;
         Fe {
@@ -74,7 +75,7 @@ impl Fe {
             e: self.e + o.e + U * v.abs(),
         }
     }
-    #[inline]
+    #[inline(always)]
     fn sub(self, o: Fe) -> Fe {
         let v = self.v - o.v;
         Fe {
@@ -82,18 +83,19 @@ impl Fe {
             e: self.e + o.e + U * v.abs(),
         }
     }
-    #[inline]
+    #[inline(always)]
     fn mul(self, o: Fe) -> Fe {
         let v = self.v * o.v;
+        // |x y - x' y'| <= |x| e_y + |y| e_x + e_x e_y = |x| e_y + (|y| + e_y) e_x.
         Fe {
             v,
-            e: self.v.abs() * o.e + o.v.abs() * self.e + self.e * o.e + U * v.abs(),
+            e: self.v.abs() * o.e + (o.v.abs() + o.e) * self.e + U * v.abs(),
         }
     }
     /// The sign if the error bound certifies it. The bound is itself computed in floating point; the
     /// relative slack (far above the few ulps its own rounding can cost) and the absolute floor (against
     /// underflow) make the test conservative.
-    #[inline]
+    #[inline(always)]
     fn certain_sign(self) -> Option<i32> {
         let t = self.e * (1.0 + 1e-10) + 1e-290;
         if self.v > t {
@@ -108,14 +110,14 @@ impl Fe {
 
 impl Fe {
     /// The largest `|x|` the enclosure allows.
-    #[inline]
+    #[inline(always)]
     fn max_abs(self) -> f64 {
         self.v.abs() + self.e
     }
 }
 
 /// `u x v` with error bounds.
-#[inline]
+#[inline(always)]
 fn fe_cross(u: &[Fe; 3], v: &[Fe; 3]) -> [Fe; 3] {
     [
         u[1].mul(v[2]).sub(u[2].mul(v[1])),
@@ -141,23 +143,108 @@ fn tolerance(v: Fe, bound: f64, top: f64) -> f64 {
 
 /// Minus the sum of the gradients in the first points: the gradient in the last one, from which they
 /// are all measured.
-#[inline]
+#[inline(always)]
 fn minus_sum(g: &[[Fe; 3]]) -> [Fe; 3] {
-    [0, 1, 2].map(|k| {
-        let s = g.iter().fold(Fe { v: 0.0, e: 0.0 }, |s, x| s.add(x[k]));
+    let column = |k: usize| {
+        let mut s = Fe { v: 0.0, e: 0.0 };
+        for x in g {
+            s = s.add(x[k]);
+        }
         Fe { v: -s.v, e: s.e }
-    })
+    };
+    [column(0), column(1), column(2)]
 }
 
 /// The sum of the largest absolute values an enclosed gradient allows: with every coordinate moved by
 /// at most `x`, the value moves by at most `x` times this (the mean value theorem).
-#[inline]
+#[inline(always)]
 fn gradient_bound(g: &[[Fe; 3]]) -> f64 {
     g.iter().flatten().map(|x| x.max_abs()).sum()
 }
 
+/// `|d|^2` with its error bound.
+#[inline(always)]
+fn lift(d: &[Fe; 3]) -> Fe {
+    d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2]))
+}
+
+/// The 2x2 minor `x_a y_b - x_b y_a` of two rows.
+#[inline(always)]
+fn pair(x: &[Fe; 4], y: &[Fe; 4], a: usize, b: usize) -> Fe {
+    x[a].mul(y[b]).sub(x[b].mul(y[a]))
+}
+
+/// The row `(d, |d|^2)` of the insphere matrix.
+#[inline(always)]
+fn lifted_row(d: &[Fe; 3]) -> [Fe; 4] {
+    [d[0], d[1], d[2], lift(d)]
+}
+
+/// The six 2x2 minors of two rows, in the column pairs' order (0,1), (0,2), (0,3), (1,2), (1,3), (2,3).
+#[inline(always)]
+fn pair_minors(x: &[Fe; 4], y: &[Fe; 4]) -> [Fe; 6] {
+    [
+        pair(x, y, 0, 1),
+        pair(x, y, 0, 2),
+        pair(x, y, 0, 3),
+        pair(x, y, 1, 2),
+        pair(x, y, 1, 3),
+        pair(x, y, 2, 3),
+    ]
+}
+
+/// The position of the column pair `(a, b)`, `a < b`, among the minors of [`Frame::insphere_gradient`].
+#[inline(always)]
+fn pair_index(a: usize, b: usize) -> usize {
+    match (a, b) {
+        (0, 1) => 0,
+        (0, 2) => 1,
+        (0, 3) => 2,
+        (1, 2) => 3,
+        (1, 3) => 4,
+        _ => 5,
+    }
+}
+
+/// The cofactor `C_ic` of the insphere matrix (see [`Frame::insphere_gradient`]).
+#[inline(always)]
+fn cofactor(rows: &[[Fe; 4]; 4], s01: &[Fe; 6], c23: &[Fe; 6], i: usize, c: usize) -> Fe {
+    const OTHER: [[usize; 3]; 4] = [[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]];
+    let [p, q, r] = OTHER[c];
+    let (x, m) = match i {
+        0 => (&rows[1], c23),
+        1 => (&rows[0], c23),
+        2 => (&rows[3], s01),
+        _ => (&rows[2], s01),
+    };
+    let minor = x[p]
+        .mul(m[pair_index(q, r)])
+        .sub(x[q].mul(m[pair_index(p, r)]))
+        .add(x[r].mul(m[pair_index(p, q)]));
+    if (i + c) % 2 == 0 {
+        minor
+    } else {
+        Fe {
+            v: -minor.v,
+            e: minor.e,
+        }
+    }
+}
+
+/// Row `i` of the insphere gradient: `C_ik + 2 C_i3 d_ik`, `k = 0, 1, 2`.
+#[inline(always)]
+fn gradient_row(rows: &[[Fe; 4]; 4], s01: &[Fe; 6], c23: &[Fe; 6], i: usize) -> [Fe; 3] {
+    let two = Fe { v: 2.0, e: 0.0 };
+    let c3 = cofactor(rows, s01, c23, i, 3);
+    [
+        cofactor(rows, s01, c23, i, 0).add(two.mul(c3).mul(rows[i][0])),
+        cofactor(rows, s01, c23, i, 1).add(two.mul(c3).mul(rows[i][1])),
+        cofactor(rows, s01, c23, i, 2).add(two.mul(c3).mul(rows[i][2])),
+    ]
+}
+
 /// `(a - e) + k L` with its rounding error bound.
-#[inline]
+#[inline(always)]
 fn fe_diff(a: f64, e: f64, k: i32, l: f64) -> Fe {
     let s = a - e;
     if k == 0 {
@@ -175,7 +262,7 @@ fn fe_diff(a: f64, e: f64, k: i32, l: f64) -> Fe {
 }
 
 /// `(a - e) + k L + m S` with its rounding error bound.
-#[inline]
+#[inline(always)]
 fn fe_diff2(a: f64, e: f64, k: i32, l: f64, m: i32, sh: f64) -> Fe {
     if m == 0 {
         return fe_diff(a, e, k, l);
@@ -233,7 +320,7 @@ fn c3(p: [f64; 3]) -> robust::Coord3D<f64> {
     }
 }
 
-#[inline]
+#[inline(always)]
 fn fe_det3(a: &[Fe; 3], b: &[Fe; 3], c: &[Fe; 3]) -> Fe {
     let m1 = b[1].mul(c[2]).sub(b[2].mul(c[1]));
     let m2 = b[0].mul(c[2]).sub(b[2].mul(c[0]));
@@ -250,7 +337,7 @@ fn ex_det3(a: &[Expansion; 3], b: &[Expansion; 3], c: &[Expansion; 3]) -> Expans
 }
 
 impl Frame {
-    #[inline]
+    #[inline(always)]
     fn fe_rel(&self, p: Image, o: Image) -> [Fe; 3] {
         let (a, e) = (self.base[p.0 as usize], self.base[o.0 as usize]);
         let dz = p.1[2] - o.1[2];
@@ -295,12 +382,14 @@ impl Frame {
 
     /// `fe_rel` with every coordinate difference widened by `spread`: the enclosure of the difference
     /// for every placement of the two points within `spread / 2` of theirs (each coordinate).
-    #[inline]
+    #[inline(always)]
     fn fe_rel_spread(&self, p: Image, o: Image, spread: f64) -> [Fe; 3] {
-        self.fe_rel(p, o).map(|d| Fe {
+        let [x, y, z] = self.fe_rel(p, o);
+        let widen = |d: Fe| Fe {
             v: d.v,
             e: d.e + spread,
-        })
+        };
+        [widen(x), widen(y), widen(z)]
     }
 
     /// The sign of `orient3d(a, b, c, d)` if it is certified to be the same for every placement of the
@@ -336,12 +425,7 @@ impl Frame {
     /// max_box |df/dx_j| |x'_j - x_j|`, with the gradient enclosed over the whole `top` box by the
     /// floating-point evaluation with error bounds (`fe_rel_spread`), and the value's rounding bounded.
     pub fn orient3d_tolerance(&self, p: [Image; 4], top: f64) -> Option<(i32, f64)> {
-        let (a, b, c) = (
-            self.fe_rel(p[0], p[3]),
-            self.fe_rel(p[1], p[3]),
-            self.fe_rel(p[2], p[3]),
-        );
-        let v = fe_det3(&a, &b, &c);
+        let v = self.orient3d_value(p);
         let sign = v.certain_sign()?;
         Some((
             sign,
@@ -352,6 +436,7 @@ impl Frame {
     /// The gradient of `orient3d(a, b, c, d) = det(a - d, b - d, c - d)` in the coordinates of
     /// `a, b, c, d` (`(b - d) x (c - d)`, `(c - d) x (a - d)`, `(a - d) x (b - d)`, minus their sum),
     /// enclosed over every placement of the points within `skin` of theirs (each coordinate).
+    #[inline(always)]
     fn orient3d_gradient(&self, p: [Image; 4], skin: f64) -> [[Fe; 3]; 4] {
         let s = 2.0 * skin;
         let (a, b, c) = (
@@ -367,13 +452,7 @@ impl Frame {
     /// determinant with rows `(d_i, |d_i|^2)`, `d_i = p_i - e`, is `C_ic + 2 C_i3 d_ic` in `p_i` (`C` its
     /// cofactors) and minus their sum in `e`.
     pub fn insphere_tolerance(&self, p: [Image; 5], top: f64) -> Option<(i32, f64)> {
-        let r = [0, 1, 2, 3].map(|i| self.fe_rel(p[i], p[4]));
-        let l = r.map(|d| d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2])));
-        let v = l[3]
-            .mul(fe_det3(&r[0], &r[1], &r[2]))
-            .sub(l[2].mul(fe_det3(&r[0], &r[1], &r[3])))
-            .add(l[1].mul(fe_det3(&r[0], &r[2], &r[3])))
-            .sub(l[0].mul(fe_det3(&r[1], &r[2], &r[3])));
+        let v = self.insphere_value(p);
         let sign = v.certain_sign()?;
         Some((
             sign,
@@ -384,63 +463,35 @@ impl Frame {
     /// The gradient of `insphere(a, b, c, d, e)` in the coordinates of `a, b, c, d, e` (see
     /// [`Frame::insphere_tolerance`]), enclosed over every placement of the points within `skin` of
     /// theirs (each coordinate).
+    ///
+    /// Cofactor `C_ic = (-1)^(i+c) M_ic`, `M_ic` the minor without row `i` and column `c`, from the 2x2
+    /// minors of rows (0, 1) and of rows (2, 3): for columns `p < q < r`,
+    /// `M_0 = B_p c_qr - B_q c_pr + B_r c_pq` (rows B, C, D), `M_1` the same with A, and
+    /// `M_2 = D_p s_qr - D_q s_pr + D_r s_pq` (rows A, B, D), `M_3` the same with C. Written out so that
+    /// every operation inlines (the speed of a certificate's renewal is mostly this function's).
+    #[inline(always)]
     fn insphere_gradient(&self, p: [Image; 5], skin: f64) -> [[Fe; 3]; 5] {
         let s = 2.0 * skin;
-        let r = [0, 1, 2, 3].map(|i| self.fe_rel_spread(p[i], p[4], s));
-        let rows: [[Fe; 4]; 4] = [0, 1, 2, 3].map(|i| {
-            let d = &r[i];
-            [
-                d[0],
-                d[1],
-                d[2],
-                d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2])),
-            ]
-        });
-        // Cofactor C_ic = (-1)^(i+c) M_ic, M_ic the minor without row i and column c, from the 2x2
-        // minors of rows (0, 1) and of rows (2, 3): for columns p < q < r,
-        // M_0 = B_p c_qr - B_q c_pr + B_r c_pq (rows B, C, D), M_1 the same with A, and
-        // M_2 = D_p s_qr - D_q s_pr + D_r s_pq (rows A, B, D), M_3 the same with C.
-        let pair =
-            |x: &[Fe; 4], y: &[Fe; 4], a: usize, b: usize| x[a].mul(y[b]).sub(x[b].mul(y[a]));
-        // The position of the column pair (a, b), a < b, in `cols`.
-        let idx = |a: usize, b: usize| match (a, b) {
-            (0, 1) => 0,
-            (0, 2) => 1,
-            (0, 3) => 2,
-            (1, 2) => 3,
-            (1, 3) => 4,
-            _ => 5,
-        };
-        let cols = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)];
-        let s01 = cols.map(|(a, b)| pair(&rows[0], &rows[1], a, b));
-        let c23 = cols.map(|(a, b)| pair(&rows[2], &rows[3], a, b));
-        const OTHER: [[usize; 3]; 4] = [[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]];
-        let cof = |i: usize, c: usize| -> Fe {
-            let [p, q, r] = OTHER[c];
-            let (x, m) = match i {
-                0 => (&rows[1], &c23),
-                1 => (&rows[0], &c23),
-                2 => (&rows[3], &s01),
-                _ => (&rows[2], &s01),
-            };
-            let minor = x[p]
-                .mul(m[idx(q, r)])
-                .sub(x[q].mul(m[idx(p, r)]))
-                .add(x[r].mul(m[idx(p, q)]));
-            if (i + c) % 2 == 0 {
-                minor
-            } else {
-                Fe {
-                    v: -minor.v,
-                    e: minor.e,
-                }
-            }
-        };
-        let two = Fe { v: 2.0, e: 0.0 };
-        let g = [0, 1, 2, 3].map(|i| {
-            let c3 = cof(i, 3);
-            [0, 1, 2].map(|k| cof(i, k).add(two.mul(c3).mul(rows[i][k])))
-        });
+        let r = [
+            self.fe_rel_spread(p[0], p[4], s),
+            self.fe_rel_spread(p[1], p[4], s),
+            self.fe_rel_spread(p[2], p[4], s),
+            self.fe_rel_spread(p[3], p[4], s),
+        ];
+        let rows: [[Fe; 4]; 4] = [
+            lifted_row(&r[0]),
+            lifted_row(&r[1]),
+            lifted_row(&r[2]),
+            lifted_row(&r[3]),
+        ];
+        let s01 = pair_minors(&rows[0], &rows[1]);
+        let c23 = pair_minors(&rows[2], &rows[3]);
+        let g = [
+            gradient_row(&rows, &s01, &c23, 0),
+            gradient_row(&rows, &s01, &c23, 1),
+            gradient_row(&rows, &s01, &c23, 2),
+            gradient_row(&rows, &s01, &c23, 3),
+        ];
         [g[0], g[1], g[2], g[3], minus_sum(&g)]
     }
 
@@ -460,6 +511,41 @@ impl Frame {
         g.iter().map(|x| x.map(|f| (f.v, f.e))).collect()
     }
 
+    /// `orient3d(a, b, c, d)` on the image points in plain floating point, with a rigorous bound on its
+    /// error. The coordinate differences `p_i - d` are rounded once (`fe_rel`: each within `err` of the
+    /// exact one) and handed to [`orient3d_bounded`] as points against the origin, so that its own
+    /// differences are exact: its stage-A term bounds the evaluation's rounding, and its input term,
+    /// derived for differences that move by at most `2 delta`, bounds the effect of `err` with
+    /// `delta = err / 2` (the mean value theorem on the determinant as a function of the differences).
+    #[inline(always)]
+    fn orient3d_value(&self, p: [Image; 4]) -> Fe {
+        let r = [
+            self.fe_rel(p[0], p[3]),
+            self.fe_rel(p[1], p[3]),
+            self.fe_rel(p[2], p[3]),
+        ];
+        let err = r.iter().flatten().fold(0.0f64, |m, x| m.max(x.e));
+        let at = |i: usize| [r[i][0].v, r[i][1].v, r[i][2].v];
+        let (v, e) = orient3d_bounded(at(0), at(1), at(2), [0.0; 3], 0.5 * err);
+        Fe { v, e }
+    }
+
+    /// `insphere(a, b, c, d, e)` on the image points in plain floating point, with a rigorous bound
+    /// on its error, as [`Frame::orient3d_value`] (by [`insphere_bounded`]).
+    #[inline(always)]
+    fn insphere_value(&self, p: [Image; 5]) -> Fe {
+        let r = [
+            self.fe_rel(p[0], p[4]),
+            self.fe_rel(p[1], p[4]),
+            self.fe_rel(p[2], p[4]),
+            self.fe_rel(p[3], p[4]),
+        ];
+        let err = r.iter().flatten().fold(0.0f64, |m, x| m.max(x.e));
+        let at = |i: usize| [r[i][0].v, r[i][1].v, r[i][2].v];
+        let (v, e) = insphere_bounded(at(0), at(1), at(2), at(3), [0.0; 3], 0.5 * err);
+        Fe { v, e }
+    }
+
     /// Floating-point coordinates of an image (rounded; for geometry that needs no exactness).
     #[inline]
     pub fn coord(&self, p: Image) -> [f64; 3] {
@@ -475,12 +561,7 @@ impl Frame {
             let b = |i: usize| c3(self.base[p[i].0 as usize]);
             return sgn(robust::orient3d(b(0), b(1), b(2), b(3)));
         }
-        let (a, b, c) = (
-            self.fe_rel(p[0], p[3]),
-            self.fe_rel(p[1], p[3]),
-            self.fe_rel(p[2], p[3]),
-        );
-        if let Some(s) = fe_det3(&a, &b, &c).certain_sign() {
+        if let Some(s) = self.orient3d_value(p).certain_sign() {
             return s;
         }
         self.orient3d_exact(p)
@@ -503,14 +584,7 @@ impl Frame {
             let b = |i: usize| c3(self.base[p[i].0 as usize]);
             return sgn(robust::insphere(b(0), b(1), b(2), b(3), b(4)));
         }
-        let r = [0, 1, 2, 3].map(|i| self.fe_rel(p[i], p[4]));
-        let l = r.map(|d| d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2])));
-        let t = l[3]
-            .mul(fe_det3(&r[0], &r[1], &r[2]))
-            .sub(l[2].mul(fe_det3(&r[0], &r[1], &r[3])))
-            .add(l[1].mul(fe_det3(&r[0], &r[2], &r[3])))
-            .sub(l[0].mul(fe_det3(&r[1], &r[2], &r[3])));
-        if let Some(s) = t.certain_sign() {
+        if let Some(s) = self.insphere_value(p).certain_sign() {
             return s;
         }
         self.insphere_exact(p, None)
