@@ -365,6 +365,9 @@ impl PeriodicDelaunay {
         let sorted = slots.windows(2).all(|w| w[0] < w[1]);
         let written_later =
             |t: usize, u: u32| sorted && u as usize > t && slots.binary_search(&u).is_ok();
+        // Each face to compute: its five points (from the tetrahedron that owns it), where to write it.
+        type Job = ([Image; 5], (u32, u8), Option<(u32, u8)>);
+        let mut faces: Vec<Job> = Vec::with_capacity(2 * slots.len() + 4);
         for &t in slots {
             let t = t as usize;
             let v = self.tets[t];
@@ -388,15 +391,44 @@ impl PeriodicDelaunay {
                 // order; the rounding of the enclosure depends on it), whichever of them is being
                 // recertified: a certificate's tolerances do not depend on the order of its
                 // recertifications, and a partial renewal equals a whole one at the same reference.
-                let x = match j {
-                    Some(j) if (u as usize) > t => self.face_tolerance(&frame, u as usize, j, top),
-                    _ => self.face_tolerance(&frame, t, k, top),
+                let (ot, ok) = match j {
+                    Some(j) if (u as usize) > t => (u as usize, j),
+                    _ => (t, k),
                 };
-                c.tol[t][k] = x;
-                if let Some(j) = j {
-                    c.tol[u as usize][j] = x;
+                let back = j.map(|j| (u, j as u8));
+                match self.face_quintuple(ot, ok) {
+                    Some(q) => faces.push((q, (t as u32, k as u8), back)),
+                    None => {
+                        c.tol[t][k] = 0.0;
+                        if let Some((u, j)) = back {
+                            c.tol[u as usize][j as usize] = 0.0;
+                        }
+                    }
                 }
             }
+        }
+        // The faces' tolerances, `LANES` at a time (the same values as one by one).
+        const LANES: usize = 2;
+        let write = |c: &mut Certificate, x: Option<(i32, f64)>, at: (u32, u8), back| {
+            let x = match x {
+                Some((-1, x)) => down(x),
+                _ => 0.0,
+            };
+            c.tol[at.0 as usize][at.1 as usize] = x;
+            if let Some((u, j)) = back {
+                c.tol[u as usize][j as usize] = x;
+            }
+        };
+        let mut chunks = faces.chunks_exact(LANES);
+        for ch in &mut chunks {
+            let qs: [[Image; 5]; LANES] = std::array::from_fn(|l| ch[l].0);
+            let xs = frame.insphere_tolerances(&qs, top);
+            for (f, x) in ch.iter().zip(xs) {
+                write(c, x, f.1, f.2);
+            }
+        }
+        for f in chunks.remainder() {
+            write(c, frame.insphere_tolerance(f.0, top), f.1, f.2);
         }
         c.reference = frame.base;
         // The slots and their neighbours, each once.
@@ -516,23 +548,12 @@ impl PeriodicDelaunay {
         Some(slots.len())
     }
 
-    /// The tolerance of face `k` of `t` at `frame`'s positions, as [`Certificate::tol`] stores it.
-    fn face_tolerance(
-        &self,
-        frame: &super::predicates::Frame,
-        t: usize,
-        k: usize,
-        top: f64,
-    ) -> f32 {
+    /// The five points of the in-sphere test of face `k` of `t` (`t` positively oriented in robust's
+    /// order, then the vertex across the face), or `None` on an inconsistent complex.
+    fn face_quintuple(&self, t: usize, k: usize) -> Option<[Image; 5]> {
         let v = self.tets[t];
-        let rv = [v[1], v[0], v[2], v[3]];
-        match self.opposite(t, k) {
-            Some(e) => match frame.insphere_tolerance([rv[0], rv[1], rv[2], rv[3], e], top) {
-                Some((-1, x)) => down(x),
-                _ => 0.0,
-            },
-            None => 0.0,
-        }
+        let e = self.opposite(t, k)?;
+        Some([v[1], v[0], v[2], v[3], e])
     }
 
     /// The smallest tolerance of tetrahedron `t`'s orientation and faces, each face's from both sides

@@ -144,13 +144,13 @@ fn tolerance(v: Fe, bound: f64, top: f64) -> f64 {
 /// Minus the sum of the gradients in the first points: the gradient in the last one, from which they
 /// are all measured.
 #[inline(always)]
-fn minus_sum(g: &[[Fe; 3]]) -> [Fe; 3] {
+fn minus_sum<T: Interval>(g: &[[T; 3]]) -> [T; 3] {
     let column = |k: usize| {
-        let mut s = Fe { v: 0.0, e: 0.0 };
+        let mut s = T::exact(0.0);
         for x in g {
             s = s.add(x[k]);
         }
-        Fe { v: -s.v, e: s.e }
+        s.negated()
     };
     [column(0), column(1), column(2)]
 }
@@ -162,27 +162,126 @@ fn gradient_bound(g: &[[Fe; 3]]) -> f64 {
     g.iter().flatten().map(|x| x.max_abs()).sum()
 }
 
+/// The arithmetic of the gradient enclosures, on one value ([`Fe`]) or on several side by side
+/// ([`FeLanes`]: the same operations in the same order on each lane, so the same bits as [`Fe`]).
+trait Interval: Copy {
+    fn add(self, o: Self) -> Self;
+    fn sub(self, o: Self) -> Self;
+    fn mul(self, o: Self) -> Self;
+    /// `-x` (exact: the bound is unchanged).
+    fn negated(self) -> Self;
+    /// An exact constant.
+    fn exact(x: f64) -> Self;
+}
+
+impl Interval for Fe {
+    #[inline(always)]
+    fn add(self, o: Fe) -> Fe {
+        Fe::add(self, o)
+    }
+    #[inline(always)]
+    fn sub(self, o: Fe) -> Fe {
+        Fe::sub(self, o)
+    }
+    #[inline(always)]
+    fn mul(self, o: Fe) -> Fe {
+        Fe::mul(self, o)
+    }
+    #[inline(always)]
+    fn negated(self) -> Fe {
+        Fe {
+            v: -self.v,
+            e: self.e,
+        }
+    }
+    #[inline(always)]
+    fn exact(x: f64) -> Fe {
+        Fe { v: x, e: 0.0 }
+    }
+}
+
+/// `N` independent [`Fe`] values, evaluated lane by lane with [`Fe`]'s formulas (the compiler keeps
+/// the lanes in vector registers: two enclosures for about the price of one).
+#[derive(Clone, Copy, Debug)]
+struct FeLanes<const N: usize> {
+    v: [f64; N],
+    e: [f64; N],
+}
+
+impl<const N: usize> FeLanes<N> {
+    #[inline(always)]
+    fn of(x: [Fe; N]) -> Self {
+        FeLanes {
+            v: std::array::from_fn(|l| x[l].v),
+            e: std::array::from_fn(|l| x[l].e),
+        }
+    }
+}
+
+impl<const N: usize> Interval for FeLanes<N> {
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        let v: [f64; N] = std::array::from_fn(|l| self.v[l] + o.v[l]);
+        FeLanes {
+            v,
+            e: std::array::from_fn(|l| self.e[l] + o.e[l] + U * v[l].abs()),
+        }
+    }
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        let v: [f64; N] = std::array::from_fn(|l| self.v[l] - o.v[l]);
+        FeLanes {
+            v,
+            e: std::array::from_fn(|l| self.e[l] + o.e[l] + U * v[l].abs()),
+        }
+    }
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        let v: [f64; N] = std::array::from_fn(|l| self.v[l] * o.v[l]);
+        FeLanes {
+            v,
+            e: std::array::from_fn(|l| {
+                self.v[l].abs() * o.e[l] + (o.v[l].abs() + o.e[l]) * self.e[l] + U * v[l].abs()
+            }),
+        }
+    }
+    #[inline(always)]
+    fn negated(self) -> Self {
+        FeLanes {
+            v: std::array::from_fn(|l| -self.v[l]),
+            e: self.e,
+        }
+    }
+    #[inline(always)]
+    fn exact(x: f64) -> Self {
+        FeLanes {
+            v: [x; N],
+            e: [0.0; N],
+        }
+    }
+}
+
 /// `|d|^2` with its error bound.
 #[inline(always)]
-fn lift(d: &[Fe; 3]) -> Fe {
+fn lift<T: Interval>(d: &[T; 3]) -> T {
     d[0].mul(d[0]).add(d[1].mul(d[1])).add(d[2].mul(d[2]))
 }
 
 /// The 2x2 minor `x_a y_b - x_b y_a` of two rows.
 #[inline(always)]
-fn pair(x: &[Fe; 4], y: &[Fe; 4], a: usize, b: usize) -> Fe {
+fn pair<T: Interval>(x: &[T; 4], y: &[T; 4], a: usize, b: usize) -> T {
     x[a].mul(y[b]).sub(x[b].mul(y[a]))
 }
 
 /// The row `(d, |d|^2)` of the insphere matrix.
 #[inline(always)]
-fn lifted_row(d: &[Fe; 3]) -> [Fe; 4] {
+fn lifted_row<T: Interval>(d: &[T; 3]) -> [T; 4] {
     [d[0], d[1], d[2], lift(d)]
 }
 
 /// The six 2x2 minors of two rows, in the column pairs' order (0,1), (0,2), (0,3), (1,2), (1,3), (2,3).
 #[inline(always)]
-fn pair_minors(x: &[Fe; 4], y: &[Fe; 4]) -> [Fe; 6] {
+fn pair_minors<T: Interval>(x: &[T; 4], y: &[T; 4]) -> [T; 6] {
     [
         pair(x, y, 0, 1),
         pair(x, y, 0, 2),
@@ -208,7 +307,7 @@ fn pair_index(a: usize, b: usize) -> usize {
 
 /// The cofactor `C_ic` of the insphere matrix (see [`Frame::insphere_gradient`]).
 #[inline(always)]
-fn cofactor(rows: &[[Fe; 4]; 4], s01: &[Fe; 6], c23: &[Fe; 6], i: usize, c: usize) -> Fe {
+fn cofactor<T: Interval>(rows: &[[T; 4]; 4], s01: &[T; 6], c23: &[T; 6], i: usize, c: usize) -> T {
     const OTHER: [[usize; 3]; 4] = [[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]];
     let [p, q, r] = OTHER[c];
     let (x, m) = match i {
@@ -224,23 +323,45 @@ fn cofactor(rows: &[[Fe; 4]; 4], s01: &[Fe; 6], c23: &[Fe; 6], i: usize, c: usiz
     if (i + c) % 2 == 0 {
         minor
     } else {
-        Fe {
-            v: -minor.v,
-            e: minor.e,
-        }
+        minor.negated()
     }
 }
 
 /// Row `i` of the insphere gradient: `C_ik + 2 C_i3 d_ik`, `k = 0, 1, 2`.
 #[inline(always)]
-fn gradient_row(rows: &[[Fe; 4]; 4], s01: &[Fe; 6], c23: &[Fe; 6], i: usize) -> [Fe; 3] {
-    let two = Fe { v: 2.0, e: 0.0 };
+fn gradient_row<T: Interval>(rows: &[[T; 4]; 4], s01: &[T; 6], c23: &[T; 6], i: usize) -> [T; 3] {
+    let two = T::exact(2.0);
     let c3 = cofactor(rows, s01, c23, i, 3);
     [
         cofactor(rows, s01, c23, i, 0).add(two.mul(c3).mul(rows[i][0])),
         cofactor(rows, s01, c23, i, 1).add(two.mul(c3).mul(rows[i][1])),
         cofactor(rows, s01, c23, i, 2).add(two.mul(c3).mul(rows[i][2])),
     ]
+}
+
+/// The insphere gradient enclosure from the enclosed differences `r_i = p_i - e` (see
+/// [`Frame::insphere_gradient`]). Cofactor `C_ic = (-1)^(i+c) M_ic`, `M_ic` the minor without row `i`
+/// and column `c`, from the 2x2 minors of rows (0, 1) and of rows (2, 3): for columns `p < q < r`,
+/// `M_0 = B_p c_qr - B_q c_pr + B_r c_pq` (rows B, C, D), `M_1` the same with A, and
+/// `M_2 = D_p s_qr - D_q s_pr + D_r s_pq` (rows A, B, D), `M_3` the same with C. Written out so that
+/// every operation inlines (the speed of a certificate's renewal is mostly this function's).
+#[inline(always)]
+fn insphere_gradient_of<T: Interval>(r: &[[T; 3]; 4]) -> [[T; 3]; 5] {
+    let rows: [[T; 4]; 4] = [
+        lifted_row(&r[0]),
+        lifted_row(&r[1]),
+        lifted_row(&r[2]),
+        lifted_row(&r[3]),
+    ];
+    let s01 = pair_minors(&rows[0], &rows[1]);
+    let c23 = pair_minors(&rows[2], &rows[3]);
+    let g = [
+        gradient_row(&rows, &s01, &c23, 0),
+        gradient_row(&rows, &s01, &c23, 1),
+        gradient_row(&rows, &s01, &c23, 2),
+        gradient_row(&rows, &s01, &c23, 3),
+    ];
+    [g[0], g[1], g[2], g[3], minus_sum(&g)]
 }
 
 /// `(a - e) + k L` with its rounding error bound.
@@ -462,37 +583,49 @@ impl Frame {
 
     /// The gradient of `insphere(a, b, c, d, e)` in the coordinates of `a, b, c, d, e` (see
     /// [`Frame::insphere_tolerance`]), enclosed over every placement of the points within `skin` of
-    /// theirs (each coordinate).
-    ///
-    /// Cofactor `C_ic = (-1)^(i+c) M_ic`, `M_ic` the minor without row `i` and column `c`, from the 2x2
-    /// minors of rows (0, 1) and of rows (2, 3): for columns `p < q < r`,
-    /// `M_0 = B_p c_qr - B_q c_pr + B_r c_pq` (rows B, C, D), `M_1` the same with A, and
-    /// `M_2 = D_p s_qr - D_q s_pr + D_r s_pq` (rows A, B, D), `M_3` the same with C. Written out so that
-    /// every operation inlines (the speed of a certificate's renewal is mostly this function's).
+    /// theirs (each coordinate), by [`insphere_gradient_of`].
     #[inline(always)]
     fn insphere_gradient(&self, p: [Image; 5], skin: f64) -> [[Fe; 3]; 5] {
         let s = 2.0 * skin;
-        let r = [
+        insphere_gradient_of(&[
             self.fe_rel_spread(p[0], p[4], s),
             self.fe_rel_spread(p[1], p[4], s),
             self.fe_rel_spread(p[2], p[4], s),
             self.fe_rel_spread(p[3], p[4], s),
-        ];
-        let rows: [[Fe; 4]; 4] = [
-            lifted_row(&r[0]),
-            lifted_row(&r[1]),
-            lifted_row(&r[2]),
-            lifted_row(&r[3]),
-        ];
-        let s01 = pair_minors(&rows[0], &rows[1]);
-        let c23 = pair_minors(&rows[2], &rows[3]);
-        let g = [
-            gradient_row(&rows, &s01, &c23, 0),
-            gradient_row(&rows, &s01, &c23, 1),
-            gradient_row(&rows, &s01, &c23, 2),
-            gradient_row(&rows, &s01, &c23, 3),
-        ];
-        [g[0], g[1], g[2], g[3], minus_sum(&g)]
+        ])
+    }
+
+    /// [`Frame::insphere_tolerance`] of `N` quintuples at once, the same result for each (bit for bit):
+    /// the gradient enclosures side by side ([`FeLanes`]).
+    pub(crate) fn insphere_tolerances<const N: usize>(
+        &self,
+        ps: &[[Image; 5]; N],
+        top: f64,
+    ) -> [Option<(i32, f64)>; N] {
+        let s = 2.0 * top;
+        let rel: [[[Fe; 3]; 4]; N] = std::array::from_fn(|l| {
+            let p = &ps[l];
+            [
+                self.fe_rel_spread(p[0], p[4], s),
+                self.fe_rel_spread(p[1], p[4], s),
+                self.fe_rel_spread(p[2], p[4], s),
+                self.fe_rel_spread(p[3], p[4], s),
+            ]
+        });
+        let r: [[FeLanes<N>; 3]; 4] = std::array::from_fn(|i| {
+            std::array::from_fn(|c| FeLanes::of(std::array::from_fn(|l| rel[l][i][c])))
+        });
+        let g = insphere_gradient_of(&r);
+        std::array::from_fn(|l| {
+            let v = self.insphere_value(ps[l]);
+            let sign = v.certain_sign()?;
+            // As `gradient_bound`: the same sum in the same order.
+            let mut bound = 0.0;
+            for x in g.iter().flatten() {
+                bound += x.v[l].abs() + x.e[l];
+            }
+            Some((sign, tolerance(v, bound, top)))
+        })
     }
 
     /// The gradient enclosures of [`Frame::orient3d_tolerance`] (4 points) and

@@ -1800,3 +1800,61 @@ fn a_repaired_certificate_updated_in_place_selects_what_a_recomputed_one_does() 
         "the rereferenced certificate differs from a fresh one"
     );
 }
+
+/// The faces' tolerances computed two at a time (`Frame::insphere_tolerances`, what a certificate
+/// uses) are those of `Frame::insphere_tolerance`, bit for bit, whatever the pairing: on random points,
+/// a jittered lattice and the exact lattice, and on quintuples that are no faces at all (random ones,
+/// and a tetrahedron's vertex against its own sphere: no certain sign), paired in every order.
+#[test]
+fn side_by_side_tolerances_equal_the_single_ones() {
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let (lat, lb, _) = lattice(6, 6, 2, 1);
+    let jittered = jitter(&lat, lb, 0.05, &mut rng);
+    let (rp, rb) = random_points(200, 6);
+    let mut compared = (0usize, 0usize);
+    for (pts, b) in [(rp, rb), (jittered, lb), (lat, lb)] {
+        let t = PeriodicDelaunay::build(&pts, b).unwrap();
+        let f = t.frame(pts.clone());
+        let top = 0.02 * t.spacing();
+        let mut qs: Vec<[Image; 5]> = Vec::new();
+        for (ti, v) in t.tetrahedra().iter().enumerate() {
+            for k in 0..4 {
+                qs.push([v[1], v[0], v[2], v[3], t.opposite(ti, k).unwrap()]);
+            }
+            if ti % 8 == 0 {
+                // A vertex on its own sphere: the value is exactly 0, no sign is certain.
+                qs.push([v[1], v[0], v[2], v[3], v[ti % 4]]);
+            }
+        }
+        // Random quintuples of nearby images too.
+        let n = pts.len() as u32;
+        for _ in 0..400 {
+            let q = [0; 5].map(|_| {
+                (
+                    rng.random_range(0..n),
+                    [0, 1, 2].map(|_| rng.random_range(0..=1)),
+                )
+            });
+            qs.push(q);
+        }
+        for w in qs.windows(2).step_by(1) {
+            let pair = [w[0], w[1]];
+            let got = f.insphere_tolerances(&pair, top);
+            for l in 0..2 {
+                let want = f.insphere_tolerance(pair[l], top);
+                assert_eq!(
+                    got[l].map(|(s, x)| (s, x.to_bits())),
+                    want.map(|(s, x)| (s, x.to_bits())),
+                    "{:?}",
+                    pair[l]
+                );
+                match want {
+                    Some(_) => compared.0 += 1,
+                    None => compared.1 += 1,
+                }
+            }
+        }
+    }
+    // Both outcomes exercised: certain signs with a tolerance, and uncertain ones (the lattice's ties).
+    assert!(compared.0 > 10_000 && compared.1 > 100, "{compared:?}");
+}
