@@ -162,6 +162,13 @@ impl PeriodicDelaunay {
         for (u, j, s) in backs {
             mesh.adj[u as usize][j].1 = s;
         }
+        if extra_dirty.is_empty() {
+            self.patch_edges_after_flips(&mesh, &changed, &old_tets);
+            self.tets = mesh.tets;
+            self.adjacent = mesh.adj;
+            self.invalidate_neighbours();
+            return changed;
+        }
         // Patch the edge list around the nodes whose tetrahedra changed.
         let mut dirty = vec![false; self.n];
         for &x in extra_dirty {
@@ -201,6 +208,62 @@ impl PeriodicDelaunay {
         self.adjacent = mesh.adj;
         self.invalidate_neighbours();
         changed
+    }
+}
+
+impl PeriodicDelaunay {
+    /// The edge list after flips alone (no node added or removed): the changed tetrahedra `changed`
+    /// (their new contents in `mesh`) triangulate the same region as `old_tets` did, with the same
+    /// boundary faces. So an edge can appear only in a new tetrahedron, and an edge of an old one
+    /// survives exactly when it is in a new one: if an unchanged tetrahedron keeps it, it lies on the
+    /// region's boundary, so it is an edge of a boundary face, which is a face of a new tetrahedron.
+    /// Only those few edges are sorted; the list is patched in one pass.
+    fn patch_edges_after_flips(
+        &mut self,
+        mesh: &Mesh<'_>,
+        changed: &[u32],
+        old_tets: &[[Image; 4]],
+    ) {
+        let edges_of = |v: &[Image; 4], out: &mut Vec<Edge>| {
+            for i in 0..4 {
+                for j in i + 1..4 {
+                    out.push(Edge::between(v[i], v[j]));
+                }
+            }
+        };
+        let mut new_edges: Vec<Edge> = Vec::with_capacity(6 * changed.len());
+        for &t in changed {
+            edges_of(&mesh.tets[t as usize], &mut new_edges);
+        }
+        new_edges.sort_unstable();
+        new_edges.dedup();
+        let mut gone: Vec<Edge> = Vec::with_capacity(6 * old_tets.len());
+        for v in old_tets {
+            edges_of(v, &mut gone);
+        }
+        gone.sort_unstable();
+        gone.dedup();
+        gone.retain(|e| new_edges.binary_search(e).is_err());
+        let mut out = Vec::with_capacity(self.edges.len() + new_edges.len());
+        let (mut g, mut a) = (0, 0);
+        for &e in &self.edges {
+            while a < new_edges.len() && new_edges[a] < e {
+                out.push(new_edges[a]);
+                a += 1;
+            }
+            if a < new_edges.len() && new_edges[a] == e {
+                a += 1;
+            }
+            while g < gone.len() && gone[g] < e {
+                g += 1;
+            }
+            if g < gone.len() && gone[g] == e {
+                continue;
+            }
+            out.push(e);
+        }
+        out.extend_from_slice(&new_edges[a..]);
+        self.edges = out;
     }
 }
 
