@@ -5,8 +5,10 @@
 //! It shows where the deformable migration tissue goes wrong (README, "Known problems"): the sheet
 //! arches up over the proliferative region in a ridge along y (a developable shape: `G_j` stays near 0,
 //! so the bending potential on `G` does not resist it), the death region is stretched, and density
-//! death stops.
+//! death stops. With a fourth argument, the displacement bound of a step (`Model::set_max_displacement`,
+//! CD; the default is the spring cutoff, 1.5): how the deformable run goes on past the step it refuses.
 //! Run: cargo run --release --example migration_profile -- scenes/migration.toml deformable 10,25,33
+//!      cargo run --release --example migration_profile -- scenes/migration.toml deformable 40,60,80 1e6
 use epithelium::scene::file::Scene;
 use epithelium::scene::run::build_model;
 use epithelium::tissue::CellState;
@@ -15,11 +17,19 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let a: Vec<String> = std::env::args().collect();
-    if a.len() != 4 {
-        eprintln!("usage: migration_profile SCENE VARIANT T1,T2,... (hours)");
+    if a.len() != 4 && a.len() != 5 {
+        eprintln!("usage: migration_profile SCENE VARIANT T1,T2,... (hours) [MAX_DISPLACEMENT (CD)]");
         return ExitCode::from(2);
     }
-    match run(&a[1], &a[2], &a[3]) {
+    let bound = match a.get(4).map(|s| s.parse::<f64>()) {
+        None => None,
+        Some(Ok(x)) => Some(x),
+        Some(Err(e)) => {
+            eprintln!("migration_profile: MAX_DISPLACEMENT `{}`: {e}", a[4]);
+            return ExitCode::from(2);
+        }
+    };
+    match run(&a[1], &a[2], &a[3], bound) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("migration_profile: {e}");
@@ -28,7 +38,7 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(path: &str, variant: &str, times: &str) -> Result<(), String> {
+fn run(path: &str, variant: &str, times: &str, bound: Option<f64>) -> Result<(), String> {
     let times: Vec<f64> = times
         .split(',')
         .map(|s| {
@@ -44,6 +54,9 @@ fn run(path: &str, variant: &str, times: &str) -> Result<(), String> {
         .find(|v| v.name == variant)
         .ok_or(format!("{path} has no variant `{variant}`"))?;
     let mut m = build_model(&scene, v, scene.seed).map_err(|e| e.to_string())?;
+    if bound.is_some() {
+        m.set_max_displacement(bound).map_err(|e| e.to_string())?;
+    }
     let a_crit = v.params.critical_area;
     let mut last = m.events();
     for &t_end in &times {
