@@ -18,7 +18,9 @@ use std::process::ExitCode;
 fn main() -> ExitCode {
     let a: Vec<String> = std::env::args().collect();
     if a.len() != 4 && a.len() != 5 {
-        eprintln!("usage: migration_profile SCENE VARIANT T1,T2,... (hours) [MAX_DISPLACEMENT (CD)]");
+        eprintln!(
+            "usage: migration_profile SCENE VARIANT T1,T2,... (hours) [MAX_DISPLACEMENT (CD)]"
+        );
         return ExitCode::from(2);
     }
     let bound = match a.get(4).map(|s| s.parse::<f64>()) {
