@@ -382,11 +382,11 @@ impl PeriodicDelaunay {
                     continue;
                 }
                 let (u, sh) = self.adjacent[t][k];
-                let back = [-sh[0], -sh[1], -sh[2]];
+                let back_shift = [-sh[0], -sh[1], -sh[2]];
                 let j = self
                     .adjacent
                     .get(u as usize)
-                    .and_then(|a| (0..4).find(|&j| a[j] == (t as u32, back)));
+                    .and_then(|a| (0..4).find(|&j| a[j] == (t as u32, back_shift)));
                 // Every face from the larger of its two tetrahedra (its five points in that one's
                 // order; the rounding of the enclosure depends on it), whichever of them is being
                 // recertified: a certificate's tolerances do not depend on the order of its
@@ -396,7 +396,23 @@ impl PeriodicDelaunay {
                     _ => (t, k),
                 };
                 let back = j.map(|j| (u, j as u8));
-                match self.face_quintuple(ot, ok) {
+                // The vertex across the face, from the owner: the other one's vertex opposite it, in
+                // the owner's frame (`sh` takes `u`'s offsets into `t`'s); searched only on an
+                // inconsistent complex.
+                let quintuple = match j {
+                    Some(j) => {
+                        let (far, s) = if ot == t {
+                            (self.tets[u as usize][j], sh)
+                        } else {
+                            (self.tets[t][k], back_shift)
+                        };
+                        let v = self.tets[ot];
+                        let e = (far.0, [far.1[0] + s[0], far.1[1] + s[1], far.1[2] + s[2]]);
+                        Some([v[1], v[0], v[2], v[3], e])
+                    }
+                    None => self.face_quintuple(ot, ok),
+                };
+                match quintuple {
                     Some(q) => faces.push((q, (t as u32, k as u8), back)),
                     None => {
                         c.tol[t][k] = 0.0;
