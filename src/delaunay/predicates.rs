@@ -67,31 +67,6 @@ struct Fe {
 }
 
 impl Fe {
-    #[inline(always)]
-    fn add(self, o: Fe) -> Fe {
-        let v = self.v + o.v;
-        Fe {
-            v,
-            e: self.e + o.e + U * v.abs(),
-        }
-    }
-    #[inline(always)]
-    fn sub(self, o: Fe) -> Fe {
-        let v = self.v - o.v;
-        Fe {
-            v,
-            e: self.e + o.e + U * v.abs(),
-        }
-    }
-    #[inline(always)]
-    fn mul(self, o: Fe) -> Fe {
-        let v = self.v * o.v;
-        // |x y - x' y'| <= |x| e_y + |y| e_x + e_x e_y = |x| e_y + (|y| + e_y) e_x.
-        Fe {
-            v,
-            e: self.v.abs() * o.e + (o.v.abs() + o.e) * self.e + U * v.abs(),
-        }
-    }
     /// The sign if the error bound certifies it. The bound is itself computed in floating point; the
     /// relative slack (far above the few ulps its own rounding can cost) and the absolute floor (against
     /// underflow) make the test conservative.
@@ -106,9 +81,7 @@ impl Fe {
             None
         }
     }
-}
 
-impl Fe {
     /// The largest `|x|` the enclosure allows.
     #[inline(always)]
     fn max_abs(self) -> f64 {
@@ -177,15 +150,28 @@ trait Interval: Copy {
 impl Interval for Fe {
     #[inline(always)]
     fn add(self, o: Fe) -> Fe {
-        Fe::add(self, o)
+        let v = self.v + o.v;
+        Fe {
+            v,
+            e: self.e + o.e + U * v.abs(),
+        }
     }
     #[inline(always)]
     fn sub(self, o: Fe) -> Fe {
-        Fe::sub(self, o)
+        let v = self.v - o.v;
+        Fe {
+            v,
+            e: self.e + o.e + U * v.abs(),
+        }
     }
     #[inline(always)]
     fn mul(self, o: Fe) -> Fe {
-        Fe::mul(self, o)
+        let v = self.v * o.v;
+        // |x y - x' y'| <= |x| e_y + |y| e_x + e_x e_y = |x| e_y + (|y| + e_y) e_x.
+        Fe {
+            v,
+            e: self.v.abs() * o.e + (o.v.abs() + o.e) * self.e + U * v.abs(),
+        }
     }
     #[inline(always)]
     fn negated(self) -> Fe {
@@ -200,8 +186,8 @@ impl Interval for Fe {
     }
 }
 
-/// `N` independent [`Fe`] values, evaluated lane by lane with [`Fe`]'s formulas (the compiler keeps
-/// the lanes in vector registers: two enclosures for about the price of one).
+/// `N` independent [`Fe`] values, evaluated lane by lane with [`Fe`]'s own operations (the compiler
+/// keeps the lanes in vector registers: two enclosures for about the price of one).
 #[derive(Clone, Copy, Debug)]
 struct FeLanes<const N: usize> {
     v: [f64; N],
@@ -218,32 +204,35 @@ impl<const N: usize> FeLanes<N> {
     }
 }
 
+impl<const N: usize> FeLanes<N> {
+    /// Lane `l` as one [`Fe`].
+    #[inline(always)]
+    fn lane(&self, l: usize) -> Fe {
+        Fe {
+            v: self.v[l],
+            e: self.e[l],
+        }
+    }
+
+    /// `op` lane by lane.
+    #[inline(always)]
+    fn zip(self, o: Self, op: impl Fn(Fe, Fe) -> Fe) -> Self {
+        FeLanes::of(std::array::from_fn(|l| op(self.lane(l), o.lane(l))))
+    }
+}
+
 impl<const N: usize> Interval for FeLanes<N> {
     #[inline(always)]
     fn add(self, o: Self) -> Self {
-        let v: [f64; N] = std::array::from_fn(|l| self.v[l] + o.v[l]);
-        FeLanes {
-            v,
-            e: std::array::from_fn(|l| self.e[l] + o.e[l] + U * v[l].abs()),
-        }
+        self.zip(o, Fe::add)
     }
     #[inline(always)]
     fn sub(self, o: Self) -> Self {
-        let v: [f64; N] = std::array::from_fn(|l| self.v[l] - o.v[l]);
-        FeLanes {
-            v,
-            e: std::array::from_fn(|l| self.e[l] + o.e[l] + U * v[l].abs()),
-        }
+        self.zip(o, Fe::sub)
     }
     #[inline(always)]
     fn mul(self, o: Self) -> Self {
-        let v: [f64; N] = std::array::from_fn(|l| self.v[l] * o.v[l]);
-        FeLanes {
-            v,
-            e: std::array::from_fn(|l| {
-                self.v[l].abs() * o.e[l] + (o.v[l].abs() + o.e[l]) * self.e[l] + U * v[l].abs()
-            }),
-        }
+        self.zip(o, Fe::mul)
     }
     #[inline(always)]
     fn negated(self) -> Self {
@@ -652,30 +641,25 @@ impl Frame {
     /// `delta = err / 2` (the mean value theorem on the determinant as a function of the differences).
     #[inline(always)]
     fn orient3d_value(&self, p: [Image; 4]) -> Fe {
-        let r = [
-            self.fe_rel(p[0], p[3]),
-            self.fe_rel(p[1], p[3]),
-            self.fe_rel(p[2], p[3]),
-        ];
-        let err = r.iter().flatten().fold(0.0f64, |m, x| m.max(x.e));
-        let at = |i: usize| [r[i][0].v, r[i][1].v, r[i][2].v];
-        let (v, e) = orient3d_bounded(at(0), at(1), at(2), [0.0; 3], 0.5 * err);
+        let (d, err) = self.rounded_differences([p[0], p[1], p[2]], p[3]);
+        let (v, e) = orient3d_bounded(d[0], d[1], d[2], [0.0; 3], 0.5 * err);
         Fe { v, e }
+    }
+
+    /// The differences `p_i - o` rounded once (`fe_rel`), and the largest bound on their error.
+    #[inline(always)]
+    fn rounded_differences<const N: usize>(&self, p: [Image; N], o: Image) -> ([[f64; 3]; N], f64) {
+        let r = p.map(|q| self.fe_rel(q, o));
+        let err = r.iter().flatten().fold(0.0f64, |m, x| m.max(x.e));
+        (r.map(|d| d.map(|x| x.v)), err)
     }
 
     /// `insphere(a, b, c, d, e)` on the image points in plain floating point, with a rigorous bound
     /// on its error, as [`Frame::orient3d_value`] (by [`insphere_bounded`]).
     #[inline(always)]
     fn insphere_value(&self, p: [Image; 5]) -> Fe {
-        let r = [
-            self.fe_rel(p[0], p[4]),
-            self.fe_rel(p[1], p[4]),
-            self.fe_rel(p[2], p[4]),
-            self.fe_rel(p[3], p[4]),
-        ];
-        let err = r.iter().flatten().fold(0.0f64, |m, x| m.max(x.e));
-        let at = |i: usize| [r[i][0].v, r[i][1].v, r[i][2].v];
-        let (v, e) = insphere_bounded(at(0), at(1), at(2), at(3), [0.0; 3], 0.5 * err);
+        let (d, err) = self.rounded_differences([p[0], p[1], p[2], p[3]], p[4]);
+        let (v, e) = insphere_bounded(d[0], d[1], d[2], d[3], [0.0; 3], 0.5 * err);
         Fe { v, e }
     }
 
