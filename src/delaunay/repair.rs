@@ -209,9 +209,7 @@ impl PeriodicDelaunay {
         self.invalidate_neighbours();
         changed
     }
-}
 
-impl PeriodicDelaunay {
     /// The edge list after flips alone (no node added or removed): the changed tetrahedra `changed`
     /// (their new contents in `mesh`) triangulate the same region as `old_tets` did, with the same
     /// boundary faces. So an edge can appear only in a new tetrahedron, and an edge of an old one
