@@ -192,11 +192,27 @@ fn a_crash_inside_the_checkpoint_writer_leaves_the_last_good_one() {
 
 #[test]
 fn sigkill_at_varying_times_leaves_a_loadable_checkpoint() {
-    let (dir, scene, reference, took) = setup("sigkill");
+    let (dir, scene, reference, first) = setup("sigkill");
+    // The first run also paid for loading the binary from disk; a second one times the runs the
+    // kills interrupt (on a noisy machine the first could be twice as long, and kills timed from it
+    // landed after the killed runs had finished).
+    let start = Instant::now();
+    let st = command(&scene, &dir.join("warm"), false).status().unwrap();
+    assert!(st.success(), "the second uninterrupted run failed");
+    let took = start.elapsed().min(first);
     let mut killed_with_checkpoint = 0;
-    for i in 0..6u32 {
+    let mut attempts = 0;
+    // Six kills with delays spread over the run; if fewer than two of them landed after a checkpoint
+    // and before the end, six more at 0.6 of those delays (every kill is checked all the same).
+    for i in 0..12u32 {
+        if i == 6 && killed_with_checkpoint >= 2 {
+            break;
+        }
+        attempts += 1;
+        let scale = if i < 6 { 1.0 } else { 0.6 };
         // Delays spread over the run (process start included), with a per-attempt offset.
-        let delay = took.mul_f64(0.15 + 0.13 * i as f64 + 0.02 * (i % 3) as f64);
+        let j = i % 6;
+        let delay = took.mul_f64(scale * (0.15 + 0.13 * j as f64 + 0.02 * (j % 3) as f64));
         let out = dir.join(format!("k{i}"));
         let mut child = command(&scene, &out, false).spawn().unwrap();
         std::thread::sleep(delay);
@@ -218,6 +234,6 @@ fn sigkill_at_varying_times_leaves_a_loadable_checkpoint() {
     }
     assert!(
         killed_with_checkpoint >= 2,
-        "only {killed_with_checkpoint} of 6 kills landed after a checkpoint: the run is too fast for the delays"
+        "only {killed_with_checkpoint} of {attempts} kills landed after a checkpoint: the run is too fast for the delays"
     );
 }
