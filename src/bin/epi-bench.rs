@@ -122,8 +122,8 @@ fn utc_now() -> String {
 }
 
 /// Force evaluation on a perturbed lattice: springs alone (the kernel `spring_forces`, which validates
-/// and sorts on every call, and the `SpringPlan` that `Model::forces` keeps per connectivity), bending
-/// alone (the kernel), and both (`Model::forces`, which also picks the rest lengths and checks finiteness).
+/// and sorts on every call, and the `SpringPlan` that `Model::forces` keeps per connectivity; the remake
+/// of that plan, what a change of the connectivity costs it), bending alone (the kernel), and both (`Model::forces`, which also picks the rest lengths and checks finiteness).
 fn bench_forces(s: LatticeSize, b: &Budget) -> Result<(), String> {
     let t0 = Instant::now();
     let t = new_lattice(s, [0.1; 3], Params::default(), 1).map_err(|e| e.to_string())?;
@@ -151,8 +151,14 @@ fn bench_forces(s: LatticeSize, b: &Budget) -> Result<(), String> {
             Err(e) => err = Some(e.to_string()),
         }
     });
-    // What Model::forces runs: the plan of the connectivity, made once.
-    let plan = SpringPlan::new(kinds, &edges, &sp).map_err(|e| e.to_string())?;
+    // What Model::forces runs: the plan of the connectivity, made once per connectivity (remade in its
+    // own buffers whenever a repair changes the edges: on most steps of a tissue with turnover).
+    let mut plan = SpringPlan::new(kinds, &edges, &sp).map_err(|e| e.to_string())?;
+    let (tp, rp) = median_time(b.target, || {
+        if let Err(e) = plan.remake(kinds, &edges, &sp) {
+            err = Some(e.to_string());
+        }
+    });
     let (ts, rs) = median_time(b.target, || {
         f.iter_mut().for_each(|x| *x = [0.0; 3]);
         match plan.forces(pos, &bx, RestLengths::Uniform(p.rest_length), &mut f) {
@@ -183,6 +189,7 @@ fn bench_forces(s: LatticeSize, b: &Budget) -> Result<(), String> {
     );
     for (what, t, r) in [
         ("springs, unplanned", tr, rr),
+        ("spring plan remade", tp, rp),
         ("springs only", ts, rs),
         ("bending only", tb, rb),
         ("both (Model::forces)", tt, rt),

@@ -52,6 +52,16 @@ struct EdgeList {
 }
 
 impl EdgeList {
+    /// Room for `m` more edges.
+    fn reserve(&mut self, m: usize) {
+        self.i.reserve(m);
+        self.j.reserve(m);
+        self.shift.reserve(m);
+        self.k.reserve(m);
+        self.orig.reserve(m);
+    }
+
+    #[inline(always)]
     fn push(&mut self, e: &PeriodicEdge, k: f64, orig: usize) {
         self.i.push(e.i);
         self.j.push(e.j);
@@ -73,6 +83,8 @@ pub struct SpringPlan {
     params: SpringParams,
     cells: EdgeList,
     ghosts: EdgeList,
+    /// Scratch of [`SpringPlan::remake`]: the nodes' kinds, decoded.
+    kinds: Vec<NodeKind>,
 }
 
 impl SpringPlan {
@@ -89,6 +101,7 @@ impl SpringPlan {
             params: *params,
             cells: EdgeList::default(),
             ghosts: EdgeList::default(),
+            kinds: Vec::new(),
         };
         plan.remake(kinds, edges, params)?;
         Ok(plan)
@@ -106,12 +119,19 @@ impl SpringPlan {
         self.clear();
         params.validate()?;
         let n = kinds.len();
+        // Each node's kind decoded once, so that the edge loop reads one byte per end.
+        self.kinds.clear();
+        self.kinds.reserve(n);
         for (node, k) in kinds.iter().enumerate() {
-            if NodeKind::from_code(k.code()).is_none() {
-                return Err(ForceError::InvalidKind {
-                    node,
-                    code: k.code(),
-                });
+            match NodeKind::from_code(k.code()) {
+                Some(kind) => self.kinds.push(kind),
+                None => {
+                    self.kinds.clear();
+                    return Err(ForceError::InvalidKind {
+                        node,
+                        code: k.code(),
+                    });
+                }
             }
         }
         if edges.len() > u32::MAX as usize {
@@ -121,16 +141,21 @@ impl SpringPlan {
                 found: edges.len(),
             });
         }
-        // Every code was checked above.
-        let kind = |i: usize| NodeKind::from_code(kinds[i].code()).unwrap_or(NodeKind::Ghost);
+        // Both lists together hold every edge: room for all in each, so that no push reallocates.
+        self.cells.reserve(edges.len());
+        self.ghosts.reserve(edges.len());
+        self.ghosts.act.reserve(edges.len());
+        let kinds = std::mem::take(&mut self.kinds);
+        let mut bad = None;
         for (e, edge) in edges.iter().enumerate() {
-            for node in [edge.i as usize, edge.j as usize] {
-                if node >= n {
-                    self.clear();
-                    return Err(ForceError::NodeOutOfRange { item: e, node });
+            let (i, j) = (edge.i as usize, edge.j as usize);
+            let (ki, kj) = match (kinds.get(i), kinds.get(j)) {
+                (Some(&ki), Some(&kj)) => (ki, kj),
+                _ => {
+                    bad = Some((e, if i >= n { i } else { j }));
+                    break;
                 }
-            }
-            let (ki, kj) = (kind(edge.i as usize), kind(edge.j as usize));
+            };
             if ki.is_cell() && kj.is_cell() {
                 self.cells.push(edge, params.k * params.adhesion(ki, kj), e);
             } else {
@@ -139,6 +164,11 @@ impl SpringPlan {
                     .act
                     .push(u8::from(!ki.is_cell()) | (u8::from(!kj.is_cell()) << 1));
             }
+        }
+        self.kinds = kinds;
+        if let Some((item, node)) = bad {
+            self.clear();
+            return Err(ForceError::NodeOutOfRange { item, node });
         }
         self.n = n;
         self.edges = edges.len();
