@@ -173,9 +173,16 @@ typedef struct {
    */
   double cell_triangulation;
   /**
+   * The bending force: 0, the default, is the exact `-grad U_b` (MODEL.md); 1 is the formula printed in
+   * the paper's supplement, whose area term has the wrong sign (`F_i = sum_j beta psi'(G_j) [grad_i phi_j
+   * / A_j - (G_j / A_j) grad_i A_j]`): not the gradient of `U_b`, offered to compare with the published
+   * runs. Not MODEL.md's model: an option that must be named. (Added in the third reserved slot.)
+   */
+  double bending_supplement;
+  /**
    * Reserved for parameters of later ABI-compatible versions; must be zero.
    */
-  double reserved[22];
+  double reserved[21];
 } epi_params;
 
 /**

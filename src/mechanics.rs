@@ -8,7 +8,7 @@
 use crate::connectivity::Connectivity;
 use crate::error::{Error, Result};
 use crate::forces::bending::{
-    bending_energy, bending_forces, curvature, vertex_areas, BendingLaw, BendingParams,
+    bending_energy, bending_forces, curvature, vertex_areas, BendingForm, BendingLaw, BendingParams,
 };
 use crate::forces::rest_length::{rest_length, EndState, RestLengthParams};
 use crate::forces::spring::{spring_energy, SpringParams};
@@ -117,7 +117,8 @@ pub fn spring_params(p: &Params) -> SpringParams {
 }
 
 /// Bending parameters from the model parameters: the paper's power law `|G|^alpha`, or the smoothed
-/// bending potential `(G^2 + delta^2)^(alpha/2)` when `bending_delta = delta > 0`.
+/// bending potential `(G^2 + delta^2)^(alpha/2)` when `bending_delta = delta > 0`; the exact force
+/// `-grad U_b`, or the supplement's formula when `bending_supplement = 1`.
 pub fn bending_params(p: &Params) -> BendingParams {
     BendingParams {
         beta: p.beta,
@@ -128,6 +129,11 @@ pub fn bending_params(p: &Params) -> BendingParams {
             }
         } else {
             BendingLaw::Power
+        },
+        form: if p.bending_supplement != 0.0 {
+            BendingForm::Supplement
+        } else {
+            BendingForm::Exact
         },
     }
 }

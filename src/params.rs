@@ -67,8 +67,13 @@ pub struct Params {
     /// their edge and opens holes in `S^E` (README, "Known problems"). Not MODEL.md's connectivity: an
     /// option that must be named. (Added in the second reserved slot.)
     pub cell_triangulation: f64,
+    /// The bending force: 0, the default, is the exact `-grad U_b` (MODEL.md); 1 is the formula printed in
+    /// the paper's supplement, whose area term has the wrong sign (`F_i = sum_j beta psi'(G_j) [grad_i phi_j
+    /// / A_j - (G_j / A_j) grad_i A_j]`): not the gradient of `U_b`, offered to compare with the published
+    /// runs. Not MODEL.md's model: an option that must be named. (Added in the third reserved slot.)
+    pub bending_supplement: f64,
     /// Reserved for parameters of later ABI-compatible versions; must be zero.
-    pub reserved: [f64; 22],
+    pub reserved: [f64; 21],
 }
 
 /// The paper's and MODEL.md's values.
@@ -96,7 +101,8 @@ pub const DEFAULT_PARAMS: Params = Params {
     z_gap: 3.0,
     bending_delta: 0.0,
     cell_triangulation: 0.0,
-    reserved: [0.0; 22],
+    bending_supplement: 0.0,
+    reserved: [0.0; 21],
 };
 
 impl Default for Params {
@@ -155,6 +161,7 @@ const FIELDS: &[Field] = fields![
     z_gap: Positive,
     bending_delta: NonNegative,
     cell_triangulation: Switch,
+    bending_supplement: Switch,
 ];
 
 impl Params {

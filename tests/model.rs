@@ -523,3 +523,64 @@ fn rest_lengths_at_special_ends_only_equal_the_rule_on_every_edge() {
         "{special_edges} special edges in all"
     );
 }
+
+/// The option `bending_supplement`: the model's force is the springs' plus the supplement's bending force
+/// (the bending kernel with `BendingForm::Supplement` on the model's `S^E`, added onto the spring forces
+/// as the model adds it: the same bits), the energies are the exact model's (`U_b` is still the
+/// potential's value), the force differs from the exact one; a value other than 0 or 1 is refused.
+#[test]
+fn bending_supplement_swaps_the_bending_force_only() {
+    use epithelium::forces::bending::{bending_forces, BendingForm, BendingParams};
+    use epithelium::mechanics::bending_params;
+    let mut on = Params::default();
+    assert!(on.set("bending_supplement", 0.5).is_err());
+    assert!(on.set("bending_supplement", -1.0).is_err());
+    assert_eq!(on, Params::default(), "a refused value changes nothing");
+    on.set("bending_supplement", 1.0).unwrap();
+    let mut springs_only = Params::default();
+    springs_only.set("beta", 0.0).unwrap();
+    let s = LatticeSize {
+        nx: 8,
+        ny: 10,
+        nz: 2,
+        ng: 1,
+    };
+    let bits = |f: &[[f64; 3]]| f.iter().map(|v| v.map(f64::to_bits)).collect::<Vec<_>>();
+    for seed in 1..=3 {
+        let model = |p: Params| Model::new(new_lattice(s, [0.25; 3], p, seed).unwrap()).unwrap();
+        let (mut exact, mut supp, mut springs) =
+            (model(Params::default()), model(on), model(springs_only));
+        let n = exact.len();
+        let (mut fe, mut fs, mut fsp) = (vec![[0.0; 3]; n], vec![[0.0; 3]; n], vec![[0.0; 3]; n]);
+        let ue = exact.forces(&mut fe).unwrap();
+        let us = supp.forces(&mut fs).unwrap();
+        springs.forces(&mut fsp).unwrap();
+        assert_eq!(ue.spring.to_bits(), us.spring.to_bits());
+        assert_eq!(ue.bending.to_bits(), us.bending.to_bits());
+        let t = supp.tissue();
+        let bp = BendingParams {
+            form: BendingForm::Supplement,
+            ..bending_params(t.params())
+        };
+        let (mut g, mut a, mut c) = (vec![0.0; n], vec![0.0; n], vec![[0.0; 2]; n]);
+        let mut want = fsp.clone();
+        bending_forces(
+            t.positions(),
+            &t.periodic_box(),
+            supp.surface(),
+            &bp,
+            &mut g,
+            &mut a,
+            &mut c,
+            &mut want,
+        )
+        .unwrap();
+        assert_eq!(bits(&fs), bits(&want), "seed {seed}");
+        let gap = fe
+            .iter()
+            .zip(&fs)
+            .flat_map(|(x, y)| (0..3).map(move |d| (x[d] - y[d]).abs()))
+            .fold(0.0f64, f64::max);
+        assert!(gap > 1e-3, "seed {seed}: the forces differ by {gap} only");
+    }
+}

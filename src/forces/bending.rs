@@ -69,6 +69,23 @@ pub enum BendingLaw {
     Smoothed { delta: f64 },
 }
 
+/// Which force the bending term exerts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum BendingForm {
+    /// `F_i = -grad_i U_b`, exactly (MODEL.md; the default):
+    /// `F_i = sum_j beta psi'(G_j) [grad_i phi_j / A_j + (G_j / A_j) grad_i A_j]`.
+    #[default]
+    Exact,
+    /// The formula printed in the paper's supplement (its "Equations of motion"), with its area term's
+    /// sign: `F_i = sum_j beta psi'(G_j) [grad_i phi_j / A_j - (G_j / A_j) grad_i A_j]`. MODEL.md: the
+    /// supplement and the published code get the gradient wrong; this is that wrong force (the angle term
+    /// exact, the area term flipped), offered only to compare with the published runs. It is not the
+    /// gradient of `U_b` (the energy reported stays `U_b`), and it is not the published code's force either
+    /// (which also divided the area gradient by a running partial sum of areas: not reconstructible from
+    /// the paper). An option that must be named (`bending_supplement = 1`).
+    Supplement,
+}
+
 /// Bending parameters: `U_b = sum_j beta psi(G_j)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BendingParams {
@@ -78,6 +95,8 @@ pub struct BendingParams {
     pub alpha: f64,
     /// The potential, default [`BendingLaw::Power`].
     pub law: BendingLaw,
+    /// The force, default [`BendingForm::Exact`] (`-grad U_b`).
+    pub form: BendingForm,
 }
 
 impl Default for BendingParams {
@@ -86,6 +105,7 @@ impl Default for BendingParams {
             beta: 4.0,
             alpha: 1.01,
             law: BendingLaw::Power,
+            form: BendingForm::Exact,
         }
     }
 }
@@ -417,7 +437,8 @@ pub fn bending_energy(
         .sum())
 }
 
-/// Adds `-grad U_b` into `forces` and returns `U_b`. Also leaves `G_j` in `g` and `A_j` in `area` (as
+/// Adds `-grad U_b` into `forces` (with [`BendingForm::Supplement`], the supplement's force instead:
+/// `b_j = -a_j G_j` below) and returns `U_b`. Also leaves `G_j` in `g` and `A_j` in `area` (as
 /// [`curvature`]) and the coefficients `[a_j, b_j]` of the module doc in the scratch `coef`; all slices
 /// have one entry per node.
 ///
@@ -448,7 +469,10 @@ pub fn bending_forces(
             let gj = g[j];
             let (u, du) = params.energy_and_derivative(gj);
             let a = du / aj;
-            let b = a * gj;
+            let b = match params.form {
+                BendingForm::Exact => a * gj,
+                BendingForm::Supplement => -(a * gj),
+            };
             if !(a.is_finite() && b.is_finite() && u.is_finite()) {
                 return Err(ForceError::NonFiniteCurvature { node: j });
             }
@@ -599,6 +623,62 @@ mod tests {
         s.tris
             .iter()
             .any(|t| t.shift.iter().any(|&sh| sh != [0, 0]))
+    }
+
+    /// The supplement's force (`BendingForm::Supplement`) is the gradient of `sum_j a_j phi_j - b_j A_j`
+    /// with the exact weights `a_j = beta psi'(G_j) / A_j`, `b_j = a_j G_j` held at their values: checked
+    /// by central differences of that sum through the angle pass alone (not the gradient code). It
+    /// differs from the exact force (the area term enters with the other sign) and reports the same
+    /// `U_b`, `G_j` and `A_j`.
+    #[test]
+    fn supplement_force_is_the_exact_angle_term_and_the_flipped_area_term() {
+        for seed in 0..5 {
+            let s = perturbed_sheet(seed);
+            let n = s.r.len();
+            let exact = BendingParams::default();
+            let supp = BendingParams {
+                form: BendingForm::Supplement,
+                ..exact
+            };
+            let (fe, ue, g, a) = forces(&s, &exact);
+            let (fs, us, gs, as_) = forces(&s, &supp);
+            assert_eq!(ue.to_bits(), us.to_bits());
+            assert!(g.iter().zip(&gs).all(|(x, y)| x.to_bits() == y.to_bits()));
+            assert!(a.iter().zip(&as_).all(|(x, y)| x.to_bits() == y.to_bits()));
+            let w: Vec<[f64; 2]> = (0..n)
+                .map(|j| {
+                    if a[j] > 0.0 {
+                        let aj = exact.energy_derivative(g[j]) / a[j];
+                        [aj, aj * g[j]]
+                    } else {
+                        [0.0, 0.0]
+                    }
+                })
+                .collect();
+            let (mut phi, mut ar) = (vec![0.0; n], vec![0.0; n]);
+            // fd_forces returns minus the gradient: differentiate minus the weighted sum.
+            let minus_weighted = |x: &[Vec3]| {
+                angle_sums_and_areas(x, &s.bx, &s.tris, &mut phi, &mut ar).unwrap();
+                -(0..n)
+                    .map(|j| w[j][0] * phi[j] - w[j][1] * ar[j])
+                    .sum::<f64>()
+            };
+            let all: Vec<usize> = (0..n).collect();
+            let fd = fd_forces(&s.r, &all, H, minus_weighted);
+            let err = rel_error(&fd, &fs);
+            println!("seed {seed}: supplement force against its frozen-weight gradient {err:.2e}");
+            assert!(err <= 1e-6, "seed {seed}: relative error {err}");
+            let scale = max_abs(&fe);
+            let diff = fe
+                .iter()
+                .zip(&fs)
+                .flat_map(|(x, y)| (0..3).map(move |d| (x[d] - y[d]).abs()))
+                .fold(0.0f64, f64::max);
+            assert!(
+                diff > 1e-3 * scale,
+                "seed {seed}: the two forces differ by {diff} only"
+            );
+        }
     }
 
     /// `vertex_areas` leaves in `area` the bits `angle_sums_and_areas` leaves there, on perturbed

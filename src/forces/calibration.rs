@@ -42,7 +42,9 @@
 //! Near flat the supplement's formula differs from the exact one only at order `dz^2` relative (the area
 //! term `K grad A` is `O(dz^3)` against `A grad phi = O(dz)`), so its wrong sign hardly moves the contour.
 
-use super::bending::{add_curvature_gradients, angle_sums_and_areas, BendingLaw, BendingParams};
+use super::bending::{
+    add_curvature_gradients, angle_sums_and_areas, BendingForm, BendingLaw, BendingParams,
+};
 use super::spring::{spring_forces, SpringParams};
 use super::{check_len, ForceError, NodeKind};
 use crate::geometry::{norm, PeriodicBox, PeriodicEdge, PeriodicTriangle, Vec3};
@@ -140,6 +142,7 @@ pub fn calibration_element(
         beta: params.rho * params.k,
         alpha: params.alpha,
         law: BendingLaw::Power,
+        form: BendingForm::Exact,
     };
     bending.validate()?;
     let (mut phi, mut area) = ([0.0; 7], [0.0; 7]);

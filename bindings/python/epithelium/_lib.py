@@ -96,7 +96,7 @@ class LibraryError(ImportError):
 
 
 class _Params(Structure):
-    """``epi_params`` of ABI version 1 (22 named doubles and 22 reserved ones)."""
+    """``epi_params`` of ABI version 1 (23 named doubles and 21 reserved ones)."""
 
     _fields_ = [
         (name, c_double)
@@ -123,8 +123,9 @@ class _Params(Structure):
             "z_gap",
             "bending_delta",
             "cell_triangulation",
+            "bending_supplement",
         )
-    ] + [("reserved", c_double * 22)]
+    ] + [("reserved", c_double * 21)]
 
 
 class _Events(Structure):
