@@ -50,6 +50,9 @@ pub struct Connectivity {
     generation: u64,
     /// The self-audit, when on ([`Connectivity::set_audit`]).
     audit: Option<Box<Audit>>,
+    /// The smallest triangulation (tetrahedra) on which a move that would invert a tetrahedron is
+    /// halved locally first: [`LOCAL_HALVING_TETS`]; tests lower it.
+    local_halving_tets: usize,
     /// The nodes' positions (in the triangulation's frame) at the last two whole renewals of the
     /// certificate by the check (`[last, the one before]`), from which the next one predicts where the
     /// nodes are heading; empty when unknown (before them, after a rebuild).
@@ -110,6 +113,17 @@ const PARTIAL_SHARE: usize = 4;
 /// The deepest midpoint level of the in-place refresh (at most `2^6` sub-moves of one move).
 const MIDPOINT_DEPTH: u32 = 6;
 
+/// The local form of the halving (`Connectivity::halve_locally`) is tried on triangulations of at least
+/// this many tetrahedra (about 5000 nodes). Below, where a move rarely inverts a tetrahedron, the global
+/// form alone is kept: it is the path the paper's scenes were run with, and with `cell_triangulation`
+/// a run's trajectory depends on the repair path (README, "Known problems"), so their figures stay
+/// reproducible; above, the local form keeps the cost per node from growing with the node count.
+const LOCAL_HALVING_TETS: usize = 32_768;
+
+/// What tests of predicates found without stopping at an inverted tetrahedron: the inverted
+/// tetrahedra, and the failing faces `(t, k)` (each from the smaller of its two tetrahedra).
+type Tested = (Vec<u32>, Vec<(u32, u8)>);
+
 /// The source of [`Connectivity::generation`] values.
 static GENERATIONS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
 
@@ -140,6 +154,9 @@ pub struct CheckStats {
     /// Moves made in two halves in place because a tetrahedron would have been inverted at the end
     /// (each level of the recursion counts once).
     pub halved: u64,
+    /// Of those, the moves halved in the local form (only the inverting tetrahedra's vertices half-way
+    /// first; see `Connectivity::halve_locally`).
+    pub local_halved: u64,
 }
 
 /// The outcome of the exact check of a maintained triangulation against moved positions.
@@ -282,6 +299,7 @@ impl Connectivity {
             cells: None,
             generation: 0,
             audit: None,
+            local_halving_tets: LOCAL_HALVING_TETS,
             renewed_at: [Vec::new(), Vec::new()],
         };
         c.resurface(kinds, None);
@@ -476,7 +494,9 @@ impl Connectivity {
     /// `to`, the move from `from` (positions in the triangulation's frame at which it is Delaunay; by
     /// default its own, those it was last built, repaired or changed at) is made in two halves, each
     /// refreshed in the same way, recursively to `MIDPOINT_DEPTH` levels: a sliver that flattens on the
-    /// way is, just before, no longer Delaunay, so flips at the midpoint remove it before it inverts.
+    /// way is, just before, no longer Delaunay, so flips at the midpoint remove it before it inverts. On
+    /// triangulations of at least `LOCAL_HALVING_TETS` tetrahedra only the inverting tetrahedra's
+    /// vertices are halved, where that applies ([`Connectivity::halve_locally`]).
     /// Returns the flips made, or `None` when this cannot be done (a failed repair, an inversion at the
     /// deepest level); the triangulation is then valid and Delaunay at the last position reached.
     fn move_in_place(
@@ -488,59 +508,223 @@ impl Connectivity {
     ) -> Option<usize> {
         match self.check(to) {
             Check::Delaunay => Some(0),
-            Check::Fails(seeds) => {
-                let rep = self
-                    .tri
-                    .repair_mapped(&self.frame, &self.wrap_shift, &seeds)
-                    .ok()?;
-                match self.cert.as_mut() {
-                    Some(c) => self.tri.recertify_changed(c, &rep.changed),
-                    None => self.renew_certificate(self.tri.positions().to_vec()),
-                }
-                self.tri_edges = self.tri.periodic_edges();
-                self.resurface(kinds, Some(&rep.changed));
-                self.reframe();
-                Some(rep.flips)
-            }
+            Check::Fails(seeds) => self.repair_from(&seeds, kinds),
             Check::Invalid => {
-                let own;
-                let from = match from {
-                    Some(f) => f,
-                    None => {
-                        own = self.tri.positions().to_vec();
-                        &own
+                if depth < MIDPOINT_DEPTH && self.tri.tetrahedra().len() >= self.local_halving_tets
+                {
+                    if let Some(r) = self.halve_locally(from, to, kinds, depth) {
+                        return r;
                     }
-                };
-                let ws = &self.wrap_shift;
-                if depth >= MIDPOINT_DEPTH || from.len() != to.len() || ws.len() != to.len() {
-                    return None;
                 }
-                let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
-                // The midpoint in the stored frame (node k's stored position is its position in the
-                // triangulation's frame plus ws[k] . L), and in the triangulation's.
-                let mid: Vec<Vec3> = to
-                    .iter()
-                    .zip(from)
-                    .zip(ws)
-                    .map(|((p, q), s)| {
-                        [
-                            0.5 * (p[0] + q[0] + s[0] as f64 * lx),
-                            0.5 * (p[1] + q[1] + s[1] as f64 * ly),
-                            0.5 * (p[2] + q[2]),
-                        ]
-                    })
-                    .collect();
-                let mid_frame: Vec<Vec3> = mid
-                    .iter()
-                    .zip(ws)
-                    .map(|(&p, &s)| in_frame(p, s, lx, ly))
-                    .collect();
-                self.stats.halved += 1;
-                let first = self.move_in_place(Some(from), &mid, kinds, depth + 1)?;
-                let second = self.move_in_place(Some(&mid_frame), to, kinds, depth + 1)?;
-                Some(first + second)
+                self.halve_globally(from, to, kinds, depth)
             }
         }
+    }
+
+    /// The flip repair from the failing faces `seeds` at `self.frame`'s positions, with the certificate,
+    /// edges and surface brought up to date; the flips made, or `None` when the flips cannot repair it
+    /// (the triangulation is then unchanged).
+    fn repair_from(&mut self, seeds: &[(u32, u8)], kinds: &[Kind]) -> Option<usize> {
+        let rep = self
+            .tri
+            .repair_mapped(&self.frame, &self.wrap_shift, seeds)
+            .ok()?;
+        match self.cert.as_mut() {
+            Some(c) => self.tri.recertify_changed(c, &rep.changed),
+            None => self.renew_certificate(self.tri.positions().to_vec()),
+        }
+        self.tri_edges = self.tri.periodic_edges();
+        self.resurface(kinds, Some(&rep.changed));
+        self.reframe();
+        Some(rep.flips)
+    }
+
+    /// The local form of the halving in [`Connectivity::move_in_place`], tried first when the move
+    /// `from -> to` would invert a tetrahedron (the check at `to` just made, its selection still in
+    /// `scratch.2`): only the vertices `V` of the tetrahedra inverted at `to` go half-way, every other node
+    /// goes all the way (the state `S1`); then `V` goes the rest.
+    ///
+    /// Why only local tests are needed: a predicate without a node of `V` has the same points at `S1`
+    /// as at `to`, so the selection's tests at `to` (every one made, not stopped at the first inverted
+    /// tetrahedron) already decide it there, and those the selection spared are certified; so `S1` needs
+    /// the faces failing at `to` without a node of `V` plus a test of the orientation and the four faces
+    /// of every tetrahedron with a vertex in `V`. After the repair at `S1` (Delaunay there), the second
+    /// half moves only `V`: again only the tetrahedra with a vertex in `V` can change. So a halving costs
+    /// one selection instead of three (the global form checks the midpoint and `to` in full), which is
+    /// what keeps the cost per node from growing with the node count: with more tetrahedra, some one
+    /// inverts on nearly every step.
+    ///
+    /// `None` when it does not apply and nothing was changed (an inconsistent complex, `V` too large, or
+    /// a tetrahedron inverted at `S1`): the caller halves globally. Otherwise the result of the move, as
+    /// [`Connectivity::move_in_place`] returns it (an inversion in the second half is halved globally
+    /// from `S1`).
+    fn halve_locally(
+        &mut self,
+        from: Option<&[Vec3]>,
+        to: &[Vec3],
+        kinds: &[Kind],
+        depth: u32,
+    ) -> Option<Option<usize>> {
+        let n = to.len();
+        let ws = &self.wrap_shift;
+        if ws.len() != n || self.tri.positions().len() != n || from.is_some_and(|f| f.len() != n) {
+            return None;
+        }
+        let items = std::mem::take(&mut self.scratch.2);
+        let found = self.test_each(items.iter().copied());
+        self.scratch.2 = items;
+        let (inverted, fails) = found?;
+        let tets = self.tri.tetrahedra();
+        let mut in_v = vec![false; n];
+        for &t in &inverted {
+            for im in tets[t as usize] {
+                in_v[im.0 as usize] = true;
+            }
+        }
+        let nv = in_v.iter().filter(|&&b| b).count();
+        // A large share moving gains nothing over the global form.
+        if nv == 0 || 8 * nv > n {
+            return None;
+        }
+        let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
+        let from_at = |i: usize| match from {
+            Some(f) => f[i],
+            None => self.tri.positions()[i],
+        };
+        // S1 in the stored frame (as in the global form's midpoint), and in the triangulation's.
+        let s1: Vec<Vec3> = (0..n)
+            .map(|i| {
+                if in_v[i] {
+                    let (p, q, s) = (to[i], from_at(i), ws[i]);
+                    [
+                        0.5 * (p[0] + q[0] + s[0] as f64 * lx),
+                        0.5 * (p[1] + q[1] + s[1] as f64 * ly),
+                        0.5 * (p[2] + q[2]),
+                    ]
+                } else {
+                    to[i]
+                }
+            })
+            .collect();
+        let s1_frame: Vec<Vec3> = s1
+            .iter()
+            .zip(ws)
+            .map(|(&p, &s)| in_frame(p, s, lx, ly))
+            .collect();
+        let involves_v = |t: u32, k: u8| {
+            let tu = t as usize;
+            tets[tu].iter().any(|im| in_v[im.0 as usize])
+                || self
+                    .tri
+                    .opposite(tu, k as usize)
+                    .map_or(true, |far| in_v[far.0 as usize])
+        };
+        let mut seeds: Vec<(u32, u8)> = fails
+            .into_iter()
+            .filter(|&(t, k)| !involves_v(t, k))
+            .collect();
+        let around_v = self.tetrahedra_at(&in_v);
+        self.frame.base.clear();
+        self.frame.base.extend_from_slice(&s1);
+        let (inverted_s1, fails_s1) = self.test_tetrahedra(&around_v)?;
+        if !inverted_s1.is_empty() {
+            return None;
+        }
+        self.stats.halved += 1;
+        self.stats.local_halved += 1;
+        seeds.extend(fails_s1);
+        seeds.sort_unstable();
+        seeds.dedup();
+        let first = if seeds.is_empty() {
+            0
+        } else {
+            match self.repair_from(&seeds, kinds) {
+                Some(f) => f,
+                None => return Some(None),
+            }
+        };
+        // The second half: only V moves, from S1 to `to`.
+        let around_v = self.tetrahedra_at(&in_v);
+        self.frame.base.clear();
+        self.frame.base.extend_from_slice(to);
+        let Some((inverted_to, fails_to)) = self.test_tetrahedra(&around_v) else {
+            return Some(None);
+        };
+        if !inverted_to.is_empty() {
+            return Some(
+                self.halve_globally(Some(&s1_frame), to, kinds, depth + 1)
+                    .map(|f| first + f),
+            );
+        }
+        let second = if fails_to.is_empty() {
+            Some(0)
+        } else {
+            self.repair_from(&fails_to, kinds)
+        };
+        let done = second.map(|f| first + f);
+        if done.is_some() {
+            // Delaunay at `to`, reached without a full check: the renewal rule as after one.
+            self.renew_if_due(to);
+        }
+        Some(done)
+    }
+
+    /// The global form of the halving: the move `from -> to` (see [`Connectivity::move_in_place`]) in two
+    /// halves, every node to its midpoint first.
+    fn halve_globally(
+        &mut self,
+        from: Option<&[Vec3]>,
+        to: &[Vec3],
+        kinds: &[Kind],
+        depth: u32,
+    ) -> Option<usize> {
+        let own;
+        let from = match from {
+            Some(f) => f,
+            None => {
+                own = self.tri.positions().to_vec();
+                &own
+            }
+        };
+        let ws = &self.wrap_shift;
+        if depth >= MIDPOINT_DEPTH || from.len() != to.len() || ws.len() != to.len() {
+            return None;
+        }
+        let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
+        // The midpoint in the stored frame (node k's stored position is its position in the
+        // triangulation's frame plus ws[k] . L), and in the triangulation's.
+        let mid: Vec<Vec3> = to
+            .iter()
+            .zip(from)
+            .zip(ws)
+            .map(|((p, q), s)| {
+                [
+                    0.5 * (p[0] + q[0] + s[0] as f64 * lx),
+                    0.5 * (p[1] + q[1] + s[1] as f64 * ly),
+                    0.5 * (p[2] + q[2]),
+                ]
+            })
+            .collect();
+        let mid_frame: Vec<Vec3> = mid
+            .iter()
+            .zip(ws)
+            .map(|(&p, &s)| in_frame(p, s, lx, ly))
+            .collect();
+        self.stats.halved += 1;
+        let first = self.move_in_place(Some(from), &mid, kinds, depth + 1)?;
+        let second = self.move_in_place(Some(&mid_frame), to, kinds, depth + 1)?;
+        Some(first + second)
+    }
+
+    /// The tetrahedra with a vertex `i` with `mark[i]`.
+    fn tetrahedra_at(&self, mark: &[bool]) -> Vec<u32> {
+        self.tri
+            .tetrahedra()
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.iter().any(|im| mark[im.0 as usize]))
+            .map(|(t, _)| t as u32)
+            .collect()
     }
 
     /// Follows the tissue's divisions and removals without rebuilding: each parent `parents[k]` (an old
@@ -968,6 +1152,21 @@ impl Connectivity {
         self.stats.total += total as u64;
         self.stats.since_renewal += 1;
         self.stats.tested_since_renewal += tested as u64;
+        if !matches!(check, Check::Invalid) {
+            self.renew_if_due(pos);
+        }
+        check
+    }
+
+    /// The renewal rule, after a check (or a local halving) that left the triangulation Delaunay at
+    /// `pos`: when the tests and looks since the last renewal have cost about twice a test of everything,
+    /// the certificate is renewed, of the hot nodes' tetrahedra only when they are few.
+    fn renew_if_due(&mut self, pos: &[Vec3]) {
+        let n_tets = self.tri.tetrahedra().len();
+        let total = 3 * n_tets;
+        let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
+        let ws = &self.wrap_shift;
+        let current = |i: usize| -> Vec3 { in_frame(pos[i], ws[i], lx, ly) };
         let renew = match &self.cert {
             Some(c) if c.tol.len() == n_tets => {
                 let rent = self.stats.tested_since_renewal
@@ -976,7 +1175,7 @@ impl Connectivity {
             }
             _ => true,
         };
-        if renew && !matches!(check, Check::Invalid) {
+        if renew {
             // When the nodes that make the selections look (the hot ones) have few tetrahedra, only
             // theirs are renewed (their references moved to the current positions); else everything.
             let partial = match self.cert.as_mut() {
@@ -1015,7 +1214,6 @@ impl Connectivity {
                 self.renewed_at = [now, last];
             }
         }
-        check
     }
 
     /// For the audit: tests every predicate and describes the disagreement with `selected`, the outcome
@@ -1056,35 +1254,91 @@ impl Connectivity {
         (im.0, [im.1[0] - s[0], im.1[1] - s[1], im.1[2]])
     }
 
+    /// The exact test of predicate `(t, k)` on `self.frame` (`k = 4`: the orientation of `t`, true when
+    /// it is positive; else face `k`, true when it is locally Delaunay), `None` on an inconsistent
+    /// complex (no vertex across the face).
+    fn holds(&self, t: u32, k: u8) -> Option<bool> {
+        let ws = &self.wrap_shift;
+        let tu = t as usize;
+        let v = self.tri.tetrahedra()[tu].map(|im| Self::stored(ws, im));
+        // Robust's convention: orient3d(b, a, c, d) > 0 for a positively oriented tetrahedron.
+        let rv = [v[1], v[0], v[2], v[3]];
+        if k == 4 {
+            return Some(self.frame.orient3d(rv) > 0);
+        }
+        let far = self.tri.opposite(tu, k as usize)?;
+        Some(
+            self.frame
+                .insphere_sos([rv[0], rv[1], rv[2], rv[3], Self::stored(ws, far)])
+                <= 0,
+        )
+    }
+
+    /// Every predicate of `items` tested as [`Connectivity::test`] does (faces from the smaller of their
+    /// two tetrahedra), without stopping at an inverted tetrahedron: the inverted tetrahedra and the
+    /// failing faces, or `None` on an inconsistent complex.
+    fn test_each(&self, items: impl Iterator<Item = (u32, u8)>) -> Option<Tested> {
+        let (mut inverted, mut fails) = (Vec::new(), Vec::new());
+        for (t, k) in items {
+            if k != 4 && self.tri.adjacent(t as usize, k as usize).0 < t as usize {
+                continue;
+            }
+            if !self.holds(t, k)? {
+                if k == 4 {
+                    inverted.push(t);
+                } else {
+                    fails.push((t, k));
+                }
+            }
+        }
+        Some((inverted, fails))
+    }
+
+    /// The orientation and the four faces of every tetrahedron of `tets`, tested on `self.frame`: the
+    /// inverted ones and the failing faces, each named from the smaller of its two tetrahedra (as
+    /// [`Connectivity::test`] names them), or `None` on an inconsistent complex.
+    fn test_tetrahedra(&self, tets: &[u32]) -> Option<Tested> {
+        let (mut inverted, mut fails) = (Vec::new(), Vec::new());
+        for &t in tets {
+            if !self.holds(t, 4)? {
+                inverted.push(t);
+            }
+        }
+        if !inverted.is_empty() {
+            return Some((inverted, fails));
+        }
+        for &t in tets {
+            for k in 0..4u8 {
+                let (u, sh) = self.tri.adjacent(t as usize, k as usize);
+                let owner = if u < t as usize {
+                    let back = (t as usize, [-sh[0], -sh[1], -sh[2]]);
+                    let j = (0..4).find(|&j| self.tri.adjacent(u, j) == back)?;
+                    (u as u32, j as u8)
+                } else {
+                    (t, k)
+                };
+                if !self.holds(owner.0, owner.1)? {
+                    fails.push(owner);
+                }
+            }
+        }
+        fails.sort_unstable();
+        fails.dedup();
+        Some((inverted, fails))
+    }
+
     /// Exact tests on `self.frame` of the predicates `(t, k)` (`k = 4`: orientation of `t`; a face is
     /// tested from the smaller of its two tetrahedra only).
     fn test(&self, items: impl Iterator<Item = (u32, u8)>) -> Check {
-        let ws = &self.wrap_shift;
-        let tets = self.tri.tetrahedra();
         let mut fails = Vec::new();
         for (t, k) in items {
-            let tu = t as usize;
-            let v = tets[tu].map(|im| Self::stored(ws, im));
-            // Robust's convention: orient3d(b, a, c, d) > 0 for a positively oriented tetrahedron.
-            let rv = [v[1], v[0], v[2], v[3]];
-            if k == 4 {
-                if self.frame.orient3d(rv) <= 0 {
-                    return Check::Invalid;
-                }
+            if k != 4 && self.tri.adjacent(t as usize, k as usize).0 < t as usize {
                 continue;
             }
-            if self.tri.adjacent(tu, k as usize).0 < tu {
-                continue;
-            }
-            let Some(far) = self.tri.opposite(tu, k as usize) else {
-                return Check::Invalid;
-            };
-            if self
-                .frame
-                .insphere_sos([rv[0], rv[1], rv[2], rv[3], Self::stored(ws, far)])
-                > 0
-            {
-                fails.push((t, k));
+            match self.holds(t, k) {
+                Some(true) => {}
+                Some(false) if k != 4 => fails.push((t, k)),
+                _ => return Check::Invalid,
             }
         }
         if fails.is_empty() {
@@ -1434,17 +1688,37 @@ mod tests {
     }
 
     /// A move that would leave a tetrahedron inverted is made in halves in place (checked and repaired
-    /// at the midpoint, then at the end, recursively), not by the general update: every step below
+    /// at the midpoint, then at the end, recursively; locally, only the inverting tetrahedra's vertices
+    /// half-way first, where that applies), not by the general update: every step below
     /// moves three nodes 0.45 CD at once (and every node a little), and the result is, step after step,
     /// the connectivity a fresh build with the same z period gives. The certificate's selections that
     /// look only at the moved nodes' tetrahedra, and those that look at none, are made too.
     #[test]
     fn moves_that_would_invert_a_tetrahedron_are_made_in_halves_in_place() {
+        // The global form alone (this triangulation is below `LOCAL_HALVING_TETS`), then the local
+        // form first wherever it applies.
+        let global = halved_moves(LOCAL_HALVING_TETS);
+        assert_eq!(global.local_halved, 0, "{global:?}");
+        let local = halved_moves(0);
+        // Both forms were taken: the local one, and the global one where it does not apply (a
+        // tetrahedron inverted at the local midpoint state, or in the second half).
+        assert!(
+            local.local_halved > 0 && local.halved > local.local_halved,
+            "{local:?}"
+        );
+        // The local form saves full checks.
+        assert!(local.checks < global.checks, "{local:?} against {global:?}");
+    }
+
+    /// The moves of `moves_that_would_invert_a_tetrahedron_are_made_in_halves_in_place`, with the local
+    /// halving from `local_halving_tets` tetrahedra on; the connectivity's counters at the end.
+    fn halved_moves(local_halving_tets: usize) -> CheckStats {
         use rand::{Rng, SeedableRng};
         let t = lattice_8_10_2_1(0.1);
         let (bx, z_gap, kinds) = (t.periodic_box(), t.params().z_gap, t.kinds().to_vec());
         let mut pos = t.positions().to_vec();
         let mut c = Connectivity::build(&pos, &kinds, bx, z_gap).unwrap();
+        c.local_halving_tets = local_halving_tets;
         let lz = c.triangulation().lz();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let inside =
@@ -1452,8 +1726,10 @@ mod tests {
         let (mut halved_steps, mut rebuilt) = (0, 0);
         for step in 0..120 {
             // Every other step only a few nodes move, by 0.45 CD; on the others everything jiggles,
-            // but for every tenth step, when nothing moves.
-            let (few, still) = (step % 2 == 0, step % 10 == 9);
+            // but for four steps in twenty, when nothing moves (checks then renew the certificate
+            // in time for a later one to find every node within its tolerances).
+            let still = step % 20 >= 16;
+            let few = step % 2 == 0 && !still;
             if !few && !still {
                 for p in pos.iter_mut() {
                     let q = [0, 1, 2].map(|k| p[k] + rng.random_range(-2e-3..2e-3));
@@ -1493,5 +1769,6 @@ mod tests {
             s.local > 0 && s.untouched > 0 && s.untouched + s.local < s.checks,
             "{s:?}"
         );
+        s
     }
 }
