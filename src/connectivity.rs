@@ -203,6 +203,26 @@ fn in_frame(p: Vec3, s: Shift, lx: f64, ly: f64) -> Vec3 {
     [p[0] - s[0] as f64 * lx, p[1] - s[1] as f64 * ly, p[2]]
 }
 
+/// The midpoint, in the stored frame, of a node's move from `q` (its position in the triangulation's
+/// frame) to `p` (stored, wrap shift `s`): node k's stored position is its position in the
+/// triangulation's frame plus `ws[k] . L`.
+#[inline]
+fn stored_midpoint(p: Vec3, q: Vec3, s: Shift, lx: f64, ly: f64) -> Vec3 {
+    [
+        0.5 * (p[0] + q[0] + s[0] as f64 * lx),
+        0.5 * (p[1] + q[1] + s[1] as f64 * ly),
+        0.5 * (p[2] + q[2]),
+    ]
+}
+
+/// Positions in the stored frame, in the triangulation's frame.
+fn in_frames(pos: &[Vec3], ws: &[Shift], lx: f64, ly: f64) -> Vec<Vec3> {
+    pos.iter()
+        .zip(ws)
+        .map(|(&p, &s)| in_frame(p, s, lx, ly))
+        .collect()
+}
+
 /// A per-node array through the events of [`Connectivity::follow`]: the entries of the parents and of
 /// the `daughters` appended after the `n_old` nodes set to `at`, those of the dropped nodes (`keep`
 /// false) removed.
@@ -595,22 +615,13 @@ impl Connectivity {
         let s1: Vec<Vec3> = (0..n)
             .map(|i| {
                 if in_v[i] {
-                    let (p, q, s) = (to[i], from_at(i), ws[i]);
-                    [
-                        0.5 * (p[0] + q[0] + s[0] as f64 * lx),
-                        0.5 * (p[1] + q[1] + s[1] as f64 * ly),
-                        0.5 * (p[2] + q[2]),
-                    ]
+                    stored_midpoint(to[i], from_at(i), ws[i], lx, ly)
                 } else {
                     to[i]
                 }
             })
             .collect();
-        let s1_frame: Vec<Vec3> = s1
-            .iter()
-            .zip(ws)
-            .map(|(&p, &s)| in_frame(p, s, lx, ly))
-            .collect();
+        let s1_frame = in_frames(&s1, ws, lx, ly);
         let involves_v = |t: u32, k: u8| {
             let tu = t as usize;
             tets[tu].iter().any(|im| in_v[im.0 as usize])
@@ -691,25 +702,14 @@ impl Connectivity {
             return None;
         }
         let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
-        // The midpoint in the stored frame (node k's stored position is its position in the
-        // triangulation's frame plus ws[k] . L), and in the triangulation's.
+        // The midpoint in the stored frame, and in the triangulation's.
         let mid: Vec<Vec3> = to
             .iter()
             .zip(from)
             .zip(ws)
-            .map(|((p, q), s)| {
-                [
-                    0.5 * (p[0] + q[0] + s[0] as f64 * lx),
-                    0.5 * (p[1] + q[1] + s[1] as f64 * ly),
-                    0.5 * (p[2] + q[2]),
-                ]
-            })
+            .map(|((&p, &q), &s)| stored_midpoint(p, q, s, lx, ly))
             .collect();
-        let mid_frame: Vec<Vec3> = mid
-            .iter()
-            .zip(ws)
-            .map(|(&p, &s)| in_frame(p, s, lx, ly))
-            .collect();
+        let mid_frame = in_frames(&mid, ws, lx, ly);
         self.stats.halved += 1;
         let first = self.move_in_place(Some(from), &mid, kinds, depth + 1)?;
         let second = self.move_in_place(Some(&mid_frame), to, kinds, depth + 1)?;
