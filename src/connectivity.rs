@@ -122,7 +122,14 @@ const LOCAL_HALVING_TETS: usize = 32_768;
 
 /// What tests of predicates found without stopping at an inverted tetrahedron: the inverted
 /// tetrahedra, and the failing faces `(t, k)` (each from the smaller of its two tetrahedra).
-type Tested = (Vec<u32>, Vec<(u32, u8)>);
+type Tested = (Vec<u32>, Failing);
+
+/// Failing faces `(t, k)`, each from the smaller of its two tetrahedra.
+type Failing = Vec<(u32, u8)>;
+
+/// How many midpoint states a local halving tries, each with the vertices of the tetrahedra the one
+/// before inverted added to those halved (or, when they were all halved, those going half as far).
+const S1_TRIES: usize = 6;
 
 /// The source of [`Connectivity::generation`] values.
 static GENERATIONS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
@@ -562,22 +569,22 @@ impl Connectivity {
     /// The local form of the halving in [`Connectivity::move_in_place`], tried first when the move
     /// `from -> to` would invert a tetrahedron (the check at `to` just made, its selection still in
     /// `scratch.2`): only the vertices `V` of the tetrahedra inverted at `to` go half-way, every other node
-    /// goes all the way (the state `S1`); then `V` goes the rest.
+    /// goes all the way (the state `S1`); then `V` goes the rest ([`Connectivity::finish_locally`]).
     ///
     /// Why only local tests are needed: a predicate without a node of `V` has the same points at `S1`
     /// as at `to`, so the selection's tests at `to` (every one made, not stopped at the first inverted
     /// tetrahedron) already decide it there, and those the selection spared are certified; so `S1` needs
     /// the faces failing at `to` without a node of `V` plus a test of the orientation and the four faces
-    /// of every tetrahedron with a vertex in `V`. After the repair at `S1` (Delaunay there), the second
-    /// half moves only `V`: again only the tetrahedra with a vertex in `V` can change. So a halving costs
-    /// one selection instead of three (the global form checks the midpoint and `to` in full), which is
-    /// what keeps the cost per node from growing with the node count: with more tetrahedra, some one
-    /// inverts on nearly every step.
+    /// of every tetrahedron with a vertex in `V` (a tetrahedron inverted there adds its vertices to `V`,
+    /// and `S1` is tried again). After the repair at `S1` (Delaunay there), the rest of the move moves
+    /// only `V`: again only the tetrahedra with a vertex in `V` can change. So a halving costs one
+    /// selection instead of three (the global form checks the midpoint and `to` in full), which is what
+    /// keeps the cost per node from growing with the node count: with more tetrahedra, some one inverts
+    /// on nearly every step.
     ///
     /// `None` when it does not apply and nothing was changed (an inconsistent complex, `V` too large, or
-    /// a tetrahedron inverted at `S1`): the caller halves globally. Otherwise the result of the move, as
-    /// [`Connectivity::move_in_place`] returns it (an inversion in the second half is halved globally
-    /// from `S1`).
+    /// tetrahedra still inverted at `S1` after `S1_TRIES` tries): the caller halves globally. Otherwise
+    /// the result of the move, as [`Connectivity::move_in_place`] returns it.
     fn halve_locally(
         &mut self,
         from: Option<&[Vec3]>,
@@ -586,42 +593,24 @@ impl Connectivity {
         depth: u32,
     ) -> Option<Option<usize>> {
         let n = to.len();
-        let ws = &self.wrap_shift;
-        if ws.len() != n || self.tri.positions().len() != n || from.is_some_and(|f| f.len() != n) {
+        if self.wrap_shift.len() != n
+            || self.tri.positions().len() != n
+            || from.is_some_and(|f| f.len() != n)
+        {
             return None;
         }
         let items = std::mem::take(&mut self.scratch.2);
         let found = self.test_each(items.iter().copied());
         self.scratch.2 = items;
         let (inverted, fails) = found?;
-        let tets = self.tri.tetrahedra();
-        let mut in_v = vec![false; n];
-        for &t in &inverted {
-            for im in tets[t as usize] {
-                in_v[im.0 as usize] = true;
-            }
-        }
-        let nv = in_v.iter().filter(|&&b| b).count();
-        // A large share moving gains nothing over the global form.
-        if nv == 0 || 8 * nv > n {
-            return None;
-        }
-        let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
-        let from_at = |i: usize| match from {
-            Some(f) => f[i],
-            None => self.tri.positions()[i],
+        let start: Vec<Vec3> = match from {
+            Some(f) => f.to_vec(),
+            None => self.tri.positions().to_vec(),
         };
-        // S1 in the stored frame (as in the global form's midpoint), and in the triangulation's.
-        let s1: Vec<Vec3> = (0..n)
-            .map(|i| {
-                if in_v[i] {
-                    stored_midpoint(to[i], from_at(i), ws[i], lx, ly)
-                } else {
-                    to[i]
-                }
-            })
-            .collect();
-        let s1_frame = in_frames(&s1, ws, lx, ly);
+        let mut in_v = vec![false; n];
+        self.mark_vertices(&inverted, &mut in_v, None);
+        let (s1, fails_s1) = self.local_midpoint(&start, to, &mut in_v, None)?;
+        let tets = self.tri.tetrahedra();
         let involves_v = |t: u32, k: u8| {
             let tu = t as usize;
             tets[tu].iter().any(|im| in_v[im.0 as usize])
@@ -634,13 +623,6 @@ impl Connectivity {
             .into_iter()
             .filter(|&(t, k)| !involves_v(t, k))
             .collect();
-        let around_v = self.tetrahedra_at(&in_v);
-        self.frame.base.clear();
-        self.frame.base.extend_from_slice(&s1);
-        let (inverted_s1, fails_s1) = self.test_tetrahedra(&around_v)?;
-        if !inverted_s1.is_empty() {
-            return None;
-        }
         self.stats.halved += 1;
         self.stats.local_halved += 1;
         seeds.extend(fails_s1);
@@ -654,30 +636,127 @@ impl Connectivity {
                 None => return Some(None),
             }
         };
-        // The second half: only V moves, from S1 to `to`.
-        let around_v = self.tetrahedra_at(&in_v);
+        let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
+        let s1_frame = in_frames(&s1, &self.wrap_shift, lx, ly);
+        Some(
+            self.finish_locally(&s1_frame, to, &in_v, kinds, depth + 1)
+                .map(|f| first + f),
+        )
+    }
+
+    /// Marks in `mark` the vertices of the tetrahedra `tets` (only those with `among[i]`, when given);
+    /// returns how many were newly marked.
+    fn mark_vertices(&self, tets: &[u32], mark: &mut [bool], among: Option<&[bool]>) -> usize {
+        let mut added = 0;
+        for &t in tets {
+            for im in self.tri.tetrahedra()[t as usize] {
+                let i = im.0 as usize;
+                if !mark[i] && among.map_or(true, |a| a[i]) {
+                    mark[i] = true;
+                    added += 1;
+                }
+            }
+        }
+        added
+    }
+
+    /// The midpoint state of a local halving from `start` (positions in the triangulation's frame at
+    /// which it is Delaunay) to `to` (stored): the nodes marked in `half` half-way, every other node at
+    /// `to` (of which only the `movers`, all nodes when `None`, were not there already). The tetrahedra
+    /// around the movers are tested there; one inverted adds its vertices (movers only) to `half`, or,
+    /// when they are all halved already, the halved nodes go half as far (a quarter of the way, ...),
+    /// and the state is tried again, up to `S1_TRIES` times. Leaves `self.frame` at the state and returns
+    /// it (stored frame) with the failing faces found around the movers; `None` when no try is free of
+    /// inversions, `half` grows past an eighth of the nodes or the complex is inconsistent (the
+    /// triangulation is unchanged).
+    fn local_midpoint(
+        &mut self,
+        start: &[Vec3],
+        to: &[Vec3],
+        half: &mut [bool],
+        movers: Option<&[bool]>,
+    ) -> Option<(Vec<Vec3>, Failing)> {
+        let n = to.len();
+        let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
+        // The halved nodes go 1/2^h of the way; h grows when an inversion involves only nodes that
+        // are halved already.
+        let mut h = 1;
+        for _ in 0..S1_TRIES {
+            let nv = half.iter().filter(|&&b| b).count();
+            // A large share moving gains nothing over the global form.
+            if nv == 0 || 8 * nv > n {
+                return None;
+            }
+            let ws = &self.wrap_shift;
+            let state: Vec<Vec3> = (0..n)
+                .map(|i| {
+                    if half[i] {
+                        (0..h).fold(to[i], |p, _| stored_midpoint(p, start[i], ws[i], lx, ly))
+                    } else {
+                        to[i]
+                    }
+                })
+                .collect();
+            let around = self.tetrahedra_at(movers.unwrap_or(half));
+            self.frame.base.clear();
+            self.frame.base.extend_from_slice(&state);
+            let (inverted, fails) = self.test_tetrahedra(&around)?;
+            if inverted.is_empty() {
+                return Some((state, fails));
+            }
+            if self.mark_vertices(&inverted, half, movers) == 0 {
+                h += 1;
+            }
+        }
+        None
+    }
+
+    /// The rest of a local halving: the triangulation is Delaunay at `start` (positions in its frame),
+    /// where every node but the `movers` is already at `to`. Only the tetrahedra around the movers are
+    /// tested at `to`; an inversion there is halved locally again (its vertices half-way from `start`,
+    /// the other movers all the way), down to `MIDPOINT_DEPTH`, and globally from `start` where that does
+    /// not apply. Returns the flips made, or `None` as [`Connectivity::move_in_place`] does.
+    fn finish_locally(
+        &mut self,
+        start: &[Vec3],
+        to: &[Vec3],
+        movers: &[bool],
+        kinds: &[Kind],
+        depth: u32,
+    ) -> Option<usize> {
+        let around = self.tetrahedra_at(movers);
         self.frame.base.clear();
         self.frame.base.extend_from_slice(to);
-        let Some((inverted_to, fails_to)) = self.test_tetrahedra(&around_v) else {
-            return Some(None);
-        };
-        if !inverted_to.is_empty() {
-            return Some(
-                self.halve_globally(Some(&s1_frame), to, kinds, depth + 1)
-                    .map(|f| first + f),
-            );
-        }
-        let second = if fails_to.is_empty() {
-            Some(0)
-        } else {
-            self.repair_from(&fails_to, kinds)
-        };
-        let done = second.map(|f| first + f);
-        if done.is_some() {
+        let (inverted, fails) = self.test_tetrahedra(&around)?;
+        if inverted.is_empty() {
+            let flips = if fails.is_empty() {
+                0
+            } else {
+                self.repair_from(&fails, kinds)?
+            };
             // Delaunay at `to`, reached without a full check: the renewal rule as after one.
             self.renew_if_due(to);
+            return Some(flips);
         }
-        Some(done)
+        if depth < MIDPOINT_DEPTH {
+            let mut half = vec![false; to.len()];
+            self.mark_vertices(&inverted, &mut half, Some(movers));
+            if let Some((mid, fails)) = self.local_midpoint(start, to, &mut half, Some(movers)) {
+                self.stats.halved += 1;
+                self.stats.local_halved += 1;
+                let first = if fails.is_empty() {
+                    0
+                } else {
+                    self.repair_from(&fails, kinds)?
+                };
+                let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
+                let mid_frame = in_frames(&mid, &self.wrap_shift, lx, ly);
+                return self
+                    .finish_locally(&mid_frame, to, &half, kinds, depth + 1)
+                    .map(|f| first + f);
+            }
+        }
+        self.halve_globally(Some(start), to, kinds, depth)
     }
 
     /// The global form of the halving: the move `from -> to` (see [`Connectivity::move_in_place`]) in two
@@ -1700,12 +1779,7 @@ mod tests {
         let global = halved_moves(LOCAL_HALVING_TETS);
         assert_eq!(global.local_halved, 0, "{global:?}");
         let local = halved_moves(0);
-        // Both forms were taken: the local one, and the global one where it does not apply (a
-        // tetrahedron inverted at the local midpoint state, or in the second half).
-        assert!(
-            local.local_halved > 0 && local.halved > local.local_halved,
-            "{local:?}"
-        );
+        assert!(local.local_halved > 0, "{local:?}");
         // The local form saves full checks.
         assert!(local.checks < global.checks, "{local:?} against {global:?}");
     }
