@@ -566,6 +566,15 @@ impl Connectivity {
         Some(rep.flips)
     }
 
+    /// [`Connectivity::repair_from`] when some face fails, else nothing to do (no flips).
+    fn repair_if_any(&mut self, fails: &[(u32, u8)], kinds: &[Kind]) -> Option<usize> {
+        if fails.is_empty() {
+            Some(0)
+        } else {
+            self.repair_from(fails, kinds)
+        }
+    }
+
     /// The local form of the halving in [`Connectivity::move_in_place`], tried first when the move
     /// `from -> to` would invert a tetrahedron (the check at `to` just made, its selection still in
     /// `scratch.2`): only the vertices `V` of the tetrahedra inverted at `to` go half-way, every other node
@@ -603,13 +612,19 @@ impl Connectivity {
         let found = self.test_each(items.iter().copied());
         self.scratch.2 = items;
         let (inverted, fails) = found?;
-        let start: Vec<Vec3> = match from {
-            Some(f) => f.to_vec(),
-            None => self.tri.positions().to_vec(),
+        // `from`, or a copy of the triangulation's own positions (borrowed from `self`, which the
+        // halving changes).
+        let own;
+        let start = match from {
+            Some(f) => f,
+            None => {
+                own = self.tri.positions().to_vec();
+                &own
+            }
         };
         let mut in_v = vec![false; n];
         self.mark_vertices(&inverted, &mut in_v, None);
-        let (s1, fails_s1) = self.local_midpoint(&start, to, &mut in_v, None)?;
+        let (s1, fails_s1) = self.local_midpoint(start, to, &mut in_v, None)?;
         let tets = self.tri.tetrahedra();
         let involves_v = |t: u32, k: u8| {
             let tu = t as usize;
@@ -628,13 +643,8 @@ impl Connectivity {
         seeds.extend(fails_s1);
         seeds.sort_unstable();
         seeds.dedup();
-        let first = if seeds.is_empty() {
-            0
-        } else {
-            match self.repair_from(&seeds, kinds) {
-                Some(f) => f,
-                None => return Some(None),
-            }
+        let Some(first) = self.repair_if_any(&seeds, kinds) else {
+            return Some(None);
         };
         let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
         let s1_frame = in_frames(&s1, &self.wrap_shift, lx, ly);
@@ -729,11 +739,7 @@ impl Connectivity {
         self.frame.base.extend_from_slice(to);
         let (inverted, fails) = self.test_tetrahedra(&around)?;
         if inverted.is_empty() {
-            let flips = if fails.is_empty() {
-                0
-            } else {
-                self.repair_from(&fails, kinds)?
-            };
+            let flips = self.repair_if_any(&fails, kinds)?;
             // Delaunay at `to`, reached without a full check: the renewal rule as after one.
             self.renew_if_due(to);
             return Some(flips);
@@ -744,11 +750,7 @@ impl Connectivity {
             if let Some((mid, fails)) = self.local_midpoint(start, to, &mut half, Some(movers)) {
                 self.stats.halved += 1;
                 self.stats.local_halved += 1;
-                let first = if fails.is_empty() {
-                    0
-                } else {
-                    self.repair_from(&fails, kinds)?
-                };
+                let first = self.repair_if_any(&fails, kinds)?;
                 let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
                 let mid_frame = in_frames(&mid, &self.wrap_shift, lx, ly);
                 return self
