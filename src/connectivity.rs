@@ -120,6 +120,24 @@ const MIDPOINT_DEPTH: u32 = 6;
 /// reproducible; above, the local form keeps the cost per node from growing with the node count.
 const LOCAL_HALVING_TETS: usize = 32_768;
 
+/// Triangulations of at least this many tetrahedra are renumbered in spatial order when they are built
+/// or rebuilt ([`PeriodicDelaunay::order_spatially`]): their arrays outgrow the caches (at 10^5 nodes
+/// the tetrahedra and their adjacency are ~80 MB), and a check's or a renewal's look across a face then
+/// misses the cache unless the neighbour is stored nearby (`epi-bench --only scale`, the connectivity per
+/// node-step: 10^5 nodes 2288-2351 -> 1907-1916 ns, 10^6 2973-3009 -> 2303-2472; BENCHMARKS.md,
+/// "Session 11"). Below, the order is the build's: no gain
+/// there, and the repair path (which follows the tetrahedra's indices) of the paper's scenes, on which
+/// their trajectories with `cell_triangulation` depend, stays the one their figures were made with.
+const SPATIAL_ORDER_TETS: usize = 32_768;
+
+/// [`PeriodicDelaunay::order_spatially`] on a triangulation of at least [`SPATIAL_ORDER_TETS`]
+/// tetrahedra, before anything holds their indices (a build, a rebuild).
+fn order_if_large(tri: &mut PeriodicDelaunay) {
+    if tri.tetrahedra().len() >= SPATIAL_ORDER_TETS {
+        tri.order_spatially();
+    }
+}
+
 /// What tests of predicates found without stopping at an inverted tetrahedron: the inverted
 /// tetrahedra, and the failing faces `(t, k)` (each from the smaller of its two tetrahedra).
 type Tested = (Vec<u32>, Failing);
@@ -306,8 +324,9 @@ impl Connectivity {
             wrapped.push(w);
             wrap_shift.push(s);
         }
-        let tri = PeriodicDelaunay::build_with(&wrapped, bbox, &Options { gap: z_gap, lz })
+        let mut tri = PeriodicDelaunay::build_with(&wrapped, bbox, &Options { gap: z_gap, lz })
             .map_err(geometry_error)?;
+        order_if_large(&mut tri);
         let tri_edges = tri.periodic_edges();
         let frame = tri.frame(Vec::new());
         let mut c = Connectivity {
@@ -504,6 +523,7 @@ impl Connectivity {
         }
         let mut tri = self.tri.clone();
         let outcome = tri.update(&wrapped).map_err(geometry_error)?;
+        order_if_large(&mut tri);
         self.tri = tri;
         self.wrap_shift = shifts;
         self.renewed_at = [Vec::new(), Vec::new()];
@@ -1766,6 +1786,131 @@ mod tests {
         }
         assert!(m.events().repairs > 0 && m.events().rebuilds == 0);
         assert!(changed > 0, "no repair changed S^E: the test shows nothing");
+    }
+
+    /// The spatial order of the tetrahedra (what a build or rebuild of at least `SPATIAL_ORDER_TETS`
+    /// tetrahedra is given) changes nothing but their order: the same tetrahedra, a valid stored
+    /// adjacency, and, refreshed through the same moves (the jiggles and 0.45 CD jumps of
+    /// `halved_moves`: flip repairs, halved moves, renewals), the same edges and `S^E` as the build's
+    /// order, step after step. And it is spatial: on `[12,14,3,1]` at least half of the neighbours
+    /// across a face are stored within 64 places (0.29 of them in the build's order, 0.63 in this one).
+    #[test]
+    fn the_spatial_order_of_the_tetrahedra_changes_nothing_but_their_order() {
+        use rand::{Rng, SeedableRng};
+        let size = LatticeSize {
+            nx: 12,
+            ny: 14,
+            nz: 3,
+            ng: 1,
+        };
+        let t = new_lattice(size, [0.1; 3], Params::default(), 5).unwrap();
+        let (bx, z_gap, kinds) = (t.periodic_box(), t.params().z_gap, t.kinds().to_vec());
+        let mut pos = t.positions().to_vec();
+        let mut built = Connectivity::build(&pos, &kinds, bx, z_gap).unwrap();
+        assert!(
+            built.tri.tetrahedra().len() < SPATIAL_ORDER_TETS,
+            "the build orders it already"
+        );
+        built.local_halving_tets = 0;
+        let mut ordered = built.clone();
+        ordered.tri.order_spatially();
+        ordered.resurface(&kinds, None);
+        let near = |c: &Connectivity| stored_near(&c.tri);
+        assert!(near(&built) < 0.4, "{}", near(&built));
+        assert!(near(&ordered) >= 0.5, "{}", near(&ordered));
+        let sorted = |c: &Connectivity| {
+            let mut v = c.tri.tetrahedra().to_vec();
+            v.sort_unstable();
+            v
+        };
+        assert!(sorted(&built) == sorted(&ordered));
+        ordered.tri.validate_adjacency().unwrap();
+        assert!(built.surface() == ordered.surface() && built.edges() == ordered.edges());
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let inside =
+            |p: &Vec3| p[0] > 0.2 && p[0] < bx.lx - 0.2 && p[1] > 0.2 && p[1] < bx.ly - 0.2;
+        let mut repaired = 0;
+        for step in 0..60 {
+            if step % 2 == 1 {
+                for p in pos.iter_mut() {
+                    let q = [0, 1, 2].map(|k| p[k] + rng.random_range(-2e-3..2e-3));
+                    if inside(&q) {
+                        *p = q;
+                    }
+                }
+            } else {
+                for _ in 0..3 {
+                    let i = rng.random_range(0..pos.len());
+                    let d: [f64; 3] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
+                    let norm = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt().max(1e-3);
+                    let q = [0, 1, 2].map(|k| pos[i][k] + 0.45 * d[k] / norm);
+                    if inside(&q) {
+                        pos[i] = q;
+                    }
+                }
+            }
+            let a = built.refresh(&pos, &kinds).unwrap();
+            let b = ordered.refresh(&pos, &kinds).unwrap();
+            repaired += matches!(a, UpdateOutcome::Repaired { .. }) as u32;
+            assert_eq!(
+                std::mem::discriminant(&a),
+                std::mem::discriminant(&b),
+                "step {step}: {a:?} against {b:?}"
+            );
+            assert!(
+                built.edges() == ordered.edges(),
+                "step {step}: edges differ"
+            );
+            assert!(
+                built.surface() == ordered.surface(),
+                "step {step}: S^E differs"
+            );
+        }
+        ordered.tri.validate(ordered.tri.positions()).unwrap();
+        assert!(repaired > 10, "{repaired} repairs: the moves test nothing");
+        assert!(
+            ordered.check_stats().halved > 0,
+            "{:?}",
+            ordered.check_stats()
+        );
+    }
+
+    /// The share of the neighbours across a face stored within 64 places of a tetrahedron.
+    fn stored_near(tri: &PeriodicDelaunay) -> f64 {
+        let m = tri.tetrahedra().len();
+        let within = (0..m)
+            .flat_map(|t| (0..4).map(move |k| (t, k)))
+            .filter(|&(t, k)| tri.adjacent(t, k).0.abs_diff(t) <= 64)
+            .count();
+        within as f64 / (4 * m) as f64
+    }
+
+    /// A build of at least `SPATIAL_ORDER_TETS` tetrahedra is in the spatial order (a `[32,36,3,1]`
+    /// sheet: 63% of the neighbours across a face within 64 places, against 22% in the order the
+    /// triangulation is built in).
+    #[test]
+    fn large_builds_are_in_spatial_order() {
+        let size = LatticeSize {
+            nx: 32,
+            ny: 36,
+            nz: 3,
+            ng: 1,
+        };
+        let t = new_lattice(size, [0.1; 3], Params::default(), 5).unwrap();
+        let c = Connectivity::build(t.positions(), t.kinds(), t.periodic_box(), t.params().z_gap)
+            .unwrap();
+        assert!(c.tri.tetrahedra().len() >= SPATIAL_ORDER_TETS);
+        let raw = PeriodicDelaunay::build_with(
+            c.tri.positions(),
+            t.periodic_box(),
+            &Options {
+                gap: t.params().z_gap,
+                lz: None,
+            },
+        )
+        .unwrap();
+        let (ordered, built) = (stored_near(&c.tri), stored_near(&raw));
+        assert!(ordered >= 0.5 && built < 0.4, "{ordered} against {built}");
     }
 
     /// A move that would leave a tetrahedron inverted is made in halves in place (checked and repaired

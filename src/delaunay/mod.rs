@@ -430,3 +430,57 @@ impl PeriodicDelaunay {
         validate::stored_adjacency_matches(self).map(|_| ())
     }
 }
+
+impl PeriodicDelaunay {
+    /// Renumbers the tetrahedra in spatial order: by the Morton (Z-order) key of the cell of their first
+    /// vertex's position on a grid of the mean point spacing (x and y wrapped into the box, z from the
+    /// lowest node), ties by the old index. Tetrahedra that share a face then mostly sit near each other
+    /// in memory, so the walks over a face's neighbour (the checks, the certificate, the repairs) stay in
+    /// cache on large triangulations; a fresh build leaves them in the order of the cloud
+    /// triangulation's slots (on 10^5 random-perturbed lattice nodes, half of the neighbours 3,000 or
+    /// more tetrahedra away, a tenth 96,000). The triangulation is the same: every tetrahedron with its
+    /// vertices in their order and offsets, the adjacency renumbered with it. Returns the new index of
+    /// every old one (for whatever else holds tetrahedron indices).
+    pub(crate) fn order_spatially(&mut self) -> Vec<u32> {
+        let m = self.tets.len();
+        let cell = (self.lx * self.ly * self.lz / self.n.max(1) as f64).cbrt();
+        let zlow = self
+            .positions
+            .iter()
+            .fold(f64::INFINITY, |a, p| a.min(p[2]));
+        const CELLS: f64 = (1u64 << 21) as f64 - 1.0;
+        let coordinate = |x: f64| (x / cell).clamp(0.0, CELLS) as u64;
+        // The 21 low bits of x, two zeros after each.
+        let spread = |x: u64| {
+            let mut x = x & 0x1f_ffff;
+            x = (x | x << 32) & 0x001f_0000_0000_ffff;
+            x = (x | x << 16) & 0x001f_0000_ff00_00ff;
+            x = (x | x << 8) & 0x100f_00f0_0f00_f00f;
+            x = (x | x << 4) & 0x10c3_0c30_c30c_30c3;
+            (x | x << 2) & 0x1249_2492_4924_9249
+        };
+        let key = |t: &[Image; 4]| -> u64 {
+            let p = self.positions[t[0].0 as usize];
+            spread(coordinate(p[0].rem_euclid(self.lx)))
+                | spread(coordinate(p[1].rem_euclid(self.ly))) << 1
+                | spread(coordinate(p[2] - zlow)) << 2
+        };
+        let mut order: Vec<(u64, u32)> = self
+            .tets
+            .iter()
+            .enumerate()
+            .map(|(t, v)| (key(v), t as u32))
+            .collect();
+        order.sort_unstable();
+        let mut new_of = vec![0u32; m];
+        for (new, &(_, old)) in order.iter().enumerate() {
+            new_of[old as usize] = new as u32;
+        }
+        self.tets = order.iter().map(|&(_, t)| self.tets[t as usize]).collect();
+        self.adjacent = order
+            .iter()
+            .map(|&(_, t)| self.adjacent[t as usize].map(|(u, s)| (new_of[u as usize], s)))
+            .collect();
+        new_of
+    }
+}
