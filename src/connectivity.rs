@@ -1197,7 +1197,9 @@ impl Connectivity {
     /// steady motion (the last two intervals between renewals moved the nodes the same way: steadiness
     /// above `STEADY`) is made at the positions the nodes will reach half an interval ahead at their
     /// velocities since the last one, not at the current ones: 15-25% fewer renewals and tests in the
-    /// relaxation and renewing scenes (BENCHMARKS.md).
+    /// relaxation and renewing scenes (BENCHMARKS.md). A whole renewal so due keeps, lowered, the
+    /// tolerances that the move of the reference leaves sound (`PeriodicDelaunay::renew`) and
+    /// computes the others.
     fn check(&mut self, pos: &[Vec3]) -> Check {
         if pos.len() != self.wrap_shift.len() {
             return Check::Invalid;
@@ -1311,7 +1313,16 @@ impl Connectivity {
                 } else {
                     now.clone()
                 };
-                self.renew_certificate(reference);
+                match self.cert.as_mut() {
+                    // The certificate of these tetrahedra (the rent rule's case): renewed keeping
+                    // what the move of the reference leaves sound.
+                    Some(c) if c.tol.len() == n_tets => {
+                        self.tri.renew(c, reference);
+                        self.stats.renewals += 1;
+                        self.reset_rent();
+                    }
+                    _ => self.renew_certificate(reference),
+                }
                 self.renewed_at = [now, last];
             }
         }

@@ -24,6 +24,10 @@ use crate::geometry::Vec3;
 /// certificate.
 pub(crate) const TOP_SKIN: f64 = 0.02;
 
+/// A whole renewal keeps (lowered) the tolerance of a predicate whose points the new reference
+/// displaces by at most this share of it ([`PeriodicDelaunay::renew`]).
+const KEEP_SHARE: f64 = 0.25;
+
 /// The certificate of a triangulation: reference positions and, for every tetrahedron, the tolerance
 /// of its four faces and of its orientation.
 #[derive(Clone, Debug, PartialEq)]
@@ -318,6 +322,71 @@ impl PeriodicDelaunay {
         c
     }
 
+    /// Renews the certificate `c` of this triangulation at `reference` (positions in its frame at which
+    /// it is Delaunay; not checked here), as [`PeriodicDelaunay::certificate`] would make it anew, but
+    /// for the predicates whose points the move of the reference displaces by little against their
+    /// tolerance: those keep a lowered tolerance instead of being recomputed. A predicate certified
+    /// over every placement of its points within `tol` of the old reference `r` (each coordinate) is
+    /// certified over every placement within `tol - d` of the new one `r'` when no point of it has
+    /// `|r' - r|_inf > d`: that box lies inside the old one. So with `d` the largest displacement of
+    /// the reference among the vertices of the predicate's tetrahedra (rounded up), a predicate with
+    /// `0 < d <= KEEP_SHARE tol` keeps `min(tol - d, top)` (rounded down); the others (and the
+    /// degenerate, `tol = 0`) are computed at `r'` as a new certificate computes them. On average 42%
+    /// of the predicates are so kept in the renewals of the fixed migration's first 8 h, 28% in those
+    /// of the deformable renewing tissue's first 12 h (BENCHMARKS.md, "Session 11").
+    /// Without a certificate of the same tetrahedra and nodes, `c` is made anew.
+    pub fn renew(&self, c: &mut Certificate, reference: Vec<Vec3>) {
+        let m = self.tets.len();
+        if c.tol.len() != m || c.reference.len() != reference.len() || reference.len() != self.n {
+            *c = self.certificate(reference);
+            return;
+        }
+        // The reference's move per node (rounded up: the difference's rounding is far below 1e-6 of
+        // it), then its largest per tetrahedron.
+        let moved: Vec<f64> = reference
+            .iter()
+            .zip(&c.reference)
+            .map(|(a, b)| {
+                let d = (a[0] - b[0])
+                    .abs()
+                    .max((a[1] - b[1]).abs())
+                    .max((a[2] - b[2]).abs())
+                    * (1.0 + 1e-6);
+                if d.is_nan() {
+                    f64::INFINITY
+                } else {
+                    d
+                }
+            })
+            .collect();
+        let dt: Vec<f64> = self.tets.iter().map(|v| vertex_max(&moved, v)).collect();
+        let top = TOP_SKIN * self.spacing();
+        let mut kept = vec![0u8; m];
+        for t in 0..m {
+            for k in 0..5 {
+                let d = if k == 4 {
+                    dt[t]
+                } else {
+                    match dt.get(self.adjacent[t][k].0 as usize) {
+                        Some(&du) => dt[t].max(du),
+                        None => f64::INFINITY,
+                    }
+                };
+                let tol = c.tol[t][k] as f64;
+                if tol > 0.0 && d <= KEEP_SHARE * tol {
+                    // `tol - d` rounded down: the difference's rounding is below 1e-15 of it.
+                    c.tol[t][k] = down(((tol - d) * (1.0 - 1e-12)).min(top));
+                    kept[t] |= 1 << k;
+                }
+            }
+        }
+        c.reference = reference;
+        c.top = top;
+        let all: Vec<u32> = (0..m as u32).collect();
+        self.recertify_tolerances_but(c, &all, Some(&kept));
+        self.index(c);
+    }
+
     /// Recomputes the tolerances of the tetrahedra `slots` (orientation and all four faces, written on
     /// both sides of each face) at the certificate's reference; resizes the certificate to the current
     /// tetrahedra first.
@@ -356,6 +425,18 @@ impl PeriodicDelaunay {
     /// The tolerances of [`PeriodicDelaunay::recertify`]: of the tetrahedra `slots`, and `tmin` of them
     /// and their neighbours (returned, each once).
     fn recertify_tolerances(&self, c: &mut Certificate, slots: &[u32]) -> Vec<usize> {
+        self.recertify_tolerances_but(c, slots, None)
+    }
+
+    /// [`PeriodicDelaunay::recertify_tolerances`], but for the predicates `kept` marks (bit `k` of
+    /// `kept[t]`: predicate `k` of `t`, faces on both sides), whose tolerances are left as they are.
+    fn recertify_tolerances_but(
+        &self,
+        c: &mut Certificate,
+        slots: &[u32],
+        kept: Option<&[u8]>,
+    ) -> Vec<usize> {
+        let is_kept = |t: usize, k: usize| kept.is_some_and(|m| m[t] & (1 << k) != 0);
         c.tol.resize(self.tets.len(), [0.0; 5]);
         c.tmin.resize(self.tets.len(), 0.0);
         let frame = self.frame(std::mem::take(&mut c.reference));
@@ -373,12 +454,14 @@ impl PeriodicDelaunay {
             let v = self.tets[t];
             // Robust's convention: orient3d(b, a, c, d) > 0 for a positively oriented tetrahedron.
             let rv = [v[1], v[0], v[2], v[3]];
-            c.tol[t][4] = match frame.orient3d_tolerance(rv, top) {
-                Some((1, x)) => down(x),
-                _ => 0.0,
-            };
+            if !is_kept(t, 4) {
+                c.tol[t][4] = match frame.orient3d_tolerance(rv, top) {
+                    Some((1, x)) => down(x),
+                    _ => 0.0,
+                };
+            }
             for k in 0..4 {
-                if written_later(t, self.adjacent[t][k].0) {
+                if written_later(t, self.adjacent[t][k].0) || is_kept(t, k) {
                     continue;
                 }
                 let (u, sh) = self.adjacent[t][k];

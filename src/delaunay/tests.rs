@@ -1415,6 +1415,97 @@ fn rereferencing_some_nodes_equals_a_certificate_of_the_mixed_reference() {
     assert!(c == before);
 }
 
+/// A whole renewal that keeps lowered tolerances (`renew`) keeps only what the move of the reference
+/// leaves sound: a kept tolerance's box at the new reference lies inside the old one's (each point's
+/// move plus the new tolerance at most the old tolerance), and it holds at the adversarial corner
+/// around the new reference (as in `certificate_tolerances_hold_at_the_adversarial_corner`); every
+/// other tolerance is the one a new certificate computes there, and the minima and incidences are
+/// those of the tolerances. Some are kept (nodes that did not move, or moved little), some recomputed.
+#[test]
+fn a_renewal_keeps_only_what_the_move_of_the_reference_leaves_sound() {
+    let (lat, lb, _) = lattice(6, 6, 2, 1);
+    let mut rng = ChaCha8Rng::seed_from_u64(23);
+    let pts = jitter(&lat, lb, 0.05, &mut rng);
+    let t = PeriodicDelaunay::build(&pts, lb).unwrap();
+    let old = t.certificate(pts.clone());
+    let moved: Vec<Vec3> = pts
+        .iter()
+        .map(|p| match rng.random_range(0..3) {
+            0 => *p,
+            1 => p.map(|x| x + rng.random_range(-0.0005..0.0005)),
+            _ => p.map(|x| x + rng.random_range(-0.004..0.004)),
+        })
+        .collect();
+    let mut c = old.clone();
+    t.renew(&mut c, moved.clone());
+    let fresh = t.certificate(moved.clone());
+    assert!(c.reference == moved && c.top == fresh.top);
+    let mut indexed = c.clone();
+    t.recertify(&mut indexed, &[]);
+    assert!(
+        indexed == c,
+        "minima or incidences not those of the tolerances"
+    );
+    let mut f = t.frame(moved.clone());
+    let (mut kept, mut computed) = (0, 0);
+    for (ti, v) in t.tetrahedra().iter().enumerate() {
+        let rv = [v[1], v[0], v[2], v[3]];
+        for k in 0..5 {
+            let tol = c.tol[ti][k] as f64;
+            if c.tol[ti][k] == fresh.tol[ti][k] {
+                computed += 1;
+                continue;
+            }
+            kept += 1;
+            let was = old.tol[ti][k] as f64;
+            let q: Vec<Image> = if k == 4 {
+                rv.to_vec()
+            } else {
+                vec![rv[0], rv[1], rv[2], rv[3], t.opposite(ti, k).unwrap()]
+            };
+            for im in &q {
+                let (a, b) = (moved[im.0 as usize], pts[im.0 as usize]);
+                let d = (0..3).map(|x| (a[x] - b[x]).abs()).fold(0.0, f64::max);
+                assert!(
+                    d + tol <= was,
+                    "tetrahedron {ti} predicate {k}: moved {d} + kept {tol} > old {was}"
+                );
+            }
+            let want = if k == 4 { 1.0 } else { -1.0 };
+            let g: Vec<[f64; 3]> = f
+                .gradient_enclosure(&q, 0.0)
+                .iter()
+                .map(|x| x.map(|y| y.0))
+                .collect();
+            let mut by_node: std::collections::BTreeMap<u32, [f64; 3]> = Default::default();
+            for (im, gi) in q.iter().zip(&g) {
+                let e = by_node.entry(im.0).or_insert([0.0; 3]);
+                for d in 0..3 {
+                    e[d] += gi[d];
+                }
+            }
+            for (&nd, gn) in &by_node {
+                let p = moved[nd as usize];
+                f.base[nd as usize] =
+                    [0, 1, 2].map(|d| p[d] - want * gn[d].signum() * tol * (1.0 - 1e-9));
+            }
+            assert_eq!(
+                exact_sign(&f, &q) as f64,
+                want,
+                "tetrahedron {ti} predicate {k}"
+            );
+            for &nd in by_node.keys() {
+                f.base[nd as usize] = moved[nd as usize];
+            }
+        }
+    }
+    eprintln!("{kept} kept, {computed} computed");
+    assert!(
+        kept > 100 && computed > 100,
+        "{kept} kept, {computed} computed"
+    );
+}
+
 /// The tolerance is not wildly pessimistic: a predicate whose sign flips when its points move by `x`
 /// at a random corner has a tolerance below `x` (trivially) and, for most, above `x / 1000`.
 #[test]
