@@ -1325,6 +1325,42 @@ fn gradient_enclosures_contain_the_true_gradient() {
     eprintln!("{checked} gradient components inside their enclosures");
 }
 
+/// Whether predicate `k` of the points `q` (an orientation for `k = 4`, else an in-sphere test) keeps
+/// its certified sign (positive orientation, locally Delaunay face) with every coordinate of every node
+/// among them moved from `f.base` by `tol` (less a relative 1e-9) against the sign of the gradient
+/// there: the corner of the `tol` box that drives the value to 0 fastest, to first order. A node that
+/// appears as two of the points (periodic images) moves by the sign of their gradients' sum. `f.base`
+/// is restored.
+fn holds_at_the_adversarial_corner(f: &mut Frame, q: &[Image], k: usize, tol: f64) -> bool {
+    let want = if k == 4 { 1 } else { -1 };
+    let g: Vec<[f64; 3]> = f
+        .gradient_enclosure(q, 0.0)
+        .iter()
+        .map(|x| x.map(|y| y.0))
+        .collect();
+    let mut by_node: std::collections::BTreeMap<u32, [f64; 3]> = Default::default();
+    for (im, gi) in q.iter().zip(&g) {
+        let e = by_node.entry(im.0).or_insert([0.0; 3]);
+        for d in 0..3 {
+            e[d] += gi[d];
+        }
+    }
+    let at: Vec<(u32, Vec3)> = by_node
+        .keys()
+        .map(|&nd| (nd, f.base[nd as usize]))
+        .collect();
+    for (&nd, gn) in &by_node {
+        let p = f.base[nd as usize];
+        f.base[nd as usize] =
+            [0, 1, 2].map(|d| p[d] - want as f64 * gn[d].signum() * tol * (1.0 - 1e-9));
+    }
+    let sign = exact_sign(f, q);
+    for (nd, p) in at {
+        f.base[nd as usize] = p;
+    }
+    sign == want
+}
+
 /// Every tolerance survives the worst placement to first order: each coordinate of each point moved by
 /// the tolerance against the sign of the predicate's gradient there (the corner that drives the value
 /// to 0 fastest), the exact sign is unchanged. Random corners (above) rarely find that corner.
@@ -1342,33 +1378,10 @@ fn certificate_tolerances_hold_at_the_adversarial_corner() {
             let mut f = t.frame(pts.clone());
             for (ti, k, q) in certified_predicates(&t, &c) {
                 let tol = c.tol[ti][k] as f64;
-                let want = if k == 4 { 1.0 } else { -1.0 };
-                let g: Vec<[f64; 3]> = f
-                    .gradient_enclosure(&q, 0.0)
-                    .iter()
-                    .map(|x| x.map(|y| y.0))
-                    .collect();
-                // A node may appear as two of the points (periodic images): its gradient is their sum.
-                let mut by_node: std::collections::BTreeMap<u32, [f64; 3]> = Default::default();
-                for (im, gi) in q.iter().zip(&g) {
-                    let e = by_node.entry(im.0).or_insert([0.0; 3]);
-                    for d in 0..3 {
-                        e[d] += gi[d];
-                    }
-                }
-                for (&nd, gn) in &by_node {
-                    let p = pts[nd as usize];
-                    f.base[nd as usize] =
-                        [0, 1, 2].map(|d| p[d] - want * gn[d].signum() * tol * (1.0 - 1e-9));
-                }
-                assert_eq!(
-                    exact_sign(&f, &q) as f64,
-                    want,
+                assert!(
+                    holds_at_the_adversarial_corner(&mut f, &q, k, tol),
                     "tetrahedron {ti} predicate {k} tolerance {tol}"
                 );
-                for &nd in by_node.keys() {
-                    f.base[nd as usize] = pts[nd as usize];
-                }
                 checked += 1;
             }
         }
@@ -1471,32 +1484,10 @@ fn a_renewal_keeps_only_what_the_move_of_the_reference_leaves_sound() {
                     "tetrahedron {ti} predicate {k}: moved {d} + kept {tol} > old {was}"
                 );
             }
-            let want = if k == 4 { 1.0 } else { -1.0 };
-            let g: Vec<[f64; 3]> = f
-                .gradient_enclosure(&q, 0.0)
-                .iter()
-                .map(|x| x.map(|y| y.0))
-                .collect();
-            let mut by_node: std::collections::BTreeMap<u32, [f64; 3]> = Default::default();
-            for (im, gi) in q.iter().zip(&g) {
-                let e = by_node.entry(im.0).or_insert([0.0; 3]);
-                for d in 0..3 {
-                    e[d] += gi[d];
-                }
-            }
-            for (&nd, gn) in &by_node {
-                let p = moved[nd as usize];
-                f.base[nd as usize] =
-                    [0, 1, 2].map(|d| p[d] - want * gn[d].signum() * tol * (1.0 - 1e-9));
-            }
-            assert_eq!(
-                exact_sign(&f, &q) as f64,
-                want,
+            assert!(
+                holds_at_the_adversarial_corner(&mut f, &q, k, tol),
                 "tetrahedron {ti} predicate {k}"
             );
-            for &nd in by_node.keys() {
-                f.base[nd as usize] = moved[nd as usize];
-            }
         }
     }
     eprintln!("{kept} kept, {computed} computed");
