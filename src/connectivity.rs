@@ -1807,7 +1807,7 @@ mod tests {
     /// across a face are stored within 64 places (0.29 of them in the build's order, 0.63 in this one).
     #[test]
     fn the_spatial_order_of_the_tetrahedra_changes_nothing_but_their_order() {
-        use rand::{Rng, SeedableRng};
+        use rand::SeedableRng;
         let size = LatticeSize {
             nx: 12,
             ny: 14,
@@ -1838,28 +1838,9 @@ mod tests {
         ordered.tri.validate_adjacency().unwrap();
         assert!(built.surface() == ordered.surface() && built.edges() == ordered.edges());
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let inside =
-            |p: &Vec3| p[0] > 0.2 && p[0] < bx.lx - 0.2 && p[1] > 0.2 && p[1] < bx.ly - 0.2;
         let mut repaired = 0;
         for step in 0..60 {
-            if step % 2 == 1 {
-                for p in pos.iter_mut() {
-                    let q = [0, 1, 2].map(|k| p[k] + rng.random_range(-2e-3..2e-3));
-                    if inside(&q) {
-                        *p = q;
-                    }
-                }
-            } else {
-                for _ in 0..3 {
-                    let i = rng.random_range(0..pos.len());
-                    let d: [f64; 3] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
-                    let norm = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt().max(1e-3);
-                    let q = [0, 1, 2].map(|k| pos[i][k] + 0.45 * d[k] / norm);
-                    if inside(&q) {
-                        pos[i] = q;
-                    }
-                }
-            }
+            test_moves(&mut pos, bx, step % 2 == 0, &mut rng);
             let a = built.refresh(&pos, &kinds).unwrap();
             let b = ordered.refresh(&pos, &kinds).unwrap();
             repaired += matches!(a, UpdateOutcome::Repaired { .. }) as u32;
@@ -1944,33 +1925,14 @@ mod tests {
 
     /// The moves of `moves_that_would_invert_a_tetrahedron_are_made_in_halves_in_place`, with the local
     /// halving from `local_halving_tets` tetrahedra on; the connectivity's counters at the end.
-    fn halved_moves(local_halving_tets: usize) -> CheckStats {
-        use rand::{Rng, SeedableRng};
-        let t = lattice_8_10_2_1(0.1);
-        let (bx, z_gap, kinds) = (t.periodic_box(), t.params().z_gap, t.kinds().to_vec());
-        let mut pos = t.positions().to_vec();
-        let mut c = Connectivity::build(&pos, &kinds, bx, z_gap).unwrap();
-        c.local_halving_tets = local_halving_tets;
-        let lz = c.triangulation().lz();
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    /// The moves of the maintained-connectivity tests: every node jiggled by up to 2e-3 CD on each
+    /// axis (`few` false), or three random nodes moved 0.45 CD each (`few` true); a move that would
+    /// take a node within 0.2 CD of the box's x or y sides is left out.
+    fn test_moves(pos: &mut [Vec3], bx: PeriodicBox, few: bool, rng: &mut impl rand::Rng) {
         let inside =
             |p: &Vec3| p[0] > 0.2 && p[0] < bx.lx - 0.2 && p[1] > 0.2 && p[1] < bx.ly - 0.2;
-        let (mut halved_steps, mut rebuilt) = (0, 0);
-        for step in 0..120 {
-            // Every other step only a few nodes move, by 0.45 CD; on the others everything jiggles,
-            // but for four steps in twenty, when nothing moves (checks then renew the certificate
-            // in time for a later one to find every node within its tolerances).
-            let still = step % 20 >= 16;
-            let few = step % 2 == 0 && !still;
-            if !few && !still {
-                for p in pos.iter_mut() {
-                    let q = [0, 1, 2].map(|k| p[k] + rng.random_range(-2e-3..2e-3));
-                    if inside(&q) {
-                        *p = q;
-                    }
-                }
-            }
-            for _ in 0..(if few { 3 } else { 0 }) {
+        if few {
+            for _ in 0..3 {
                 let i = rng.random_range(0..pos.len());
                 let d: [f64; 3] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
                 let norm = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt().max(1e-3);
@@ -1978,6 +1940,35 @@ mod tests {
                 if inside(&q) {
                     pos[i] = q;
                 }
+            }
+        } else {
+            for p in pos.iter_mut() {
+                let q = [0, 1, 2].map(|k| p[k] + rng.random_range(-2e-3..2e-3));
+                if inside(&q) {
+                    *p = q;
+                }
+            }
+        }
+    }
+
+    fn halved_moves(local_halving_tets: usize) -> CheckStats {
+        use rand::SeedableRng;
+        let t = lattice_8_10_2_1(0.1);
+        let (bx, z_gap, kinds) = (t.periodic_box(), t.params().z_gap, t.kinds().to_vec());
+        let mut pos = t.positions().to_vec();
+        let mut c = Connectivity::build(&pos, &kinds, bx, z_gap).unwrap();
+        c.local_halving_tets = local_halving_tets;
+        let lz = c.triangulation().lz();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let (mut halved_steps, mut rebuilt) = (0, 0);
+        for step in 0..120 {
+            // Every other step only a few nodes move, by 0.45 CD; on the others everything jiggles,
+            // but for four steps in twenty, when nothing moves (checks then renew the certificate
+            // in time for a later one to find every node within its tolerances).
+            let still = step % 20 >= 16;
+            let few = step % 2 == 0 && !still;
+            if !still {
+                test_moves(&mut pos, bx, few, &mut rng);
             }
             let before = c.check_stats().halved;
             if let UpdateOutcome::Rebuilt(_) = c.refresh(&pos, &kinds).unwrap() {
