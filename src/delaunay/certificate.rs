@@ -135,14 +135,7 @@ impl Certificate {
         delta.clear();
         let mut stale = 0;
         for (i, r) in self.reference.iter().enumerate() {
-            let p = current(i);
-            let d = (p[0] - r[0])
-                .abs()
-                .max((p[1] - r[1]).abs())
-                .max((p[2] - r[2]).abs())
-                * (1.0 + 1e-6);
-            // NaN compares false everywhere: make it test everything.
-            let d = if d.is_nan() { f64::INFINITY } else { d };
+            let d = displacement(current(i), *r);
             if d > self.top {
                 stale += 1;
             }
@@ -265,6 +258,22 @@ impl Certificate {
     }
 }
 
+/// `|p - r|_inf`, rounded up (times `1 + 1e-6`: the differences' rounding is far below that), and
+/// infinite when not a number (NaN compares false everywhere: what moved so must be tested).
+#[inline]
+fn displacement(p: Vec3, r: Vec3) -> f64 {
+    let d = (p[0] - r[0])
+        .abs()
+        .max((p[1] - r[1]).abs())
+        .max((p[2] - r[2]).abs())
+        * (1.0 + 1e-6);
+    if d.is_nan() {
+        f64::INFINITY
+    } else {
+        d
+    }
+}
+
 /// The largest displacement `delta` of the vertices of a tetrahedron.
 #[inline]
 fn vertex_max(delta: &[f64], v: &[Image; 4]) -> f64 {
@@ -341,23 +350,11 @@ impl PeriodicDelaunay {
             *c = self.certificate(reference);
             return;
         }
-        // The reference's move per node (rounded up: the difference's rounding is far below 1e-6 of
-        // it), then its largest per tetrahedron.
+        // The reference's move per node, then its largest per tetrahedron.
         let moved: Vec<f64> = reference
             .iter()
             .zip(&c.reference)
-            .map(|(a, b)| {
-                let d = (a[0] - b[0])
-                    .abs()
-                    .max((a[1] - b[1]).abs())
-                    .max((a[2] - b[2]).abs())
-                    * (1.0 + 1e-6);
-                if d.is_nan() {
-                    f64::INFINITY
-                } else {
-                    d
-                }
-            })
+            .map(|(&a, &b)| displacement(a, b))
             .collect();
         let dt: Vec<f64> = self.tets.iter().map(|v| vertex_max(&moved, v)).collect();
         let top = TOP_SKIN * self.spacing();
