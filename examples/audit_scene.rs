@@ -37,9 +37,7 @@ fn main() -> ExitCode {
         let text = std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))?;
         let scene = Scene::parse(&text, path).map_err(|e| e.to_string())?;
         let v = scene
-            .variants
-            .iter()
-            .find(|v| v.name == variant)
+            .variant(variant)
             .ok_or(format!("{path} has no variant `{variant}`"))?;
         let mut m = build_model(&scene, v, seed).map_err(|e| e.to_string())?;
         m.set_connectivity_audit(true);

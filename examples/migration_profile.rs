@@ -51,9 +51,7 @@ fn run(path: &str, variant: &str, times: &str, bound: Option<f64>) -> Result<(),
         .collect::<Result<_, _>>()?;
     let scene = Scene::load(std::path::Path::new(path)).map_err(|e| e.to_string())?;
     let v = scene
-        .variants
-        .iter()
-        .find(|v| v.name == variant)
+        .variant(variant)
         .ok_or(format!("{path} has no variant `{variant}`"))?;
     let mut m = build_model(&scene, v, scene.seed).map_err(|e| e.to_string())?;
     if bound.is_some() {

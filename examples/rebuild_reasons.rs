@@ -8,7 +8,7 @@ fn main() {
     let a: Vec<String> = std::env::args().collect();
     let text = std::fs::read_to_string(&a[1]).unwrap();
     let scene = Scene::parse(&text, &a[1]).unwrap();
-    let v = scene.variants.iter().find(|v| v.name == a[2]).unwrap();
+    let v = scene.variant(&a[2]).unwrap();
     let steps: usize = a[3].parse().unwrap();
     let mut m = build_model(&scene, v, 1).unwrap();
     let mut reasons: BTreeMap<String, usize> = BTreeMap::new();

@@ -33,12 +33,7 @@ fn surface_stats(m: &Model) -> (usize, usize, usize) {
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let scene = Scene::load(std::path::Path::new(&a[1])).unwrap();
-    let v = scene
-        .variants
-        .iter()
-        .find(|v| v.name == a[2])
-        .unwrap()
-        .clone();
+    let v = scene.variant(&a[2]).unwrap().clone();
     let hours: f64 = a[3].parse().unwrap();
     let every: f64 = a[4].parse().unwrap();
     let mut m = build_model(&scene, &v, scene.seed).unwrap();

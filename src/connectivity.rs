@@ -1733,11 +1733,7 @@ mod tests {
         use crate::scene::run::build_model;
         let text = include_str!("../scenes/renewing.toml");
         let scene = Scene::parse(text, "scenes/renewing.toml").unwrap();
-        let v = scene
-            .variants
-            .iter()
-            .find(|v| v.name == "deformable")
-            .unwrap();
+        let v = scene.variant("deformable").unwrap();
         let mut m = build_model(&scene, v, 1).unwrap();
         m.conn.set_audit(true);
         let steps = 1000;

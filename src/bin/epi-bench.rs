@@ -284,9 +284,7 @@ fn bench_step(b: &Budget) -> Result<(), String> {
     // triangulation for the springs and S^E (refreshed too), after `2 settle` steps of its run.
     let scene = Scene::parse(MIGRATION, "scenes/migration.toml").map_err(|e| e.to_string())?;
     let v = scene
-        .variants
-        .iter()
-        .find(|v| v.name == "deformable")
+        .variant("deformable")
         .ok_or("scenes/migration.toml has no variant `deformable`")?;
     let mut m = build_model(&scene, v, scene.seed).map_err(|e| e.to_string())?;
     m.step(2 * b.settle as u64).map_err(|e| e.to_string())?;
@@ -666,9 +664,7 @@ fn bench_scenes() -> Result<(), String> {
         let scene = Scene::parse(text, path).map_err(|e| e.to_string())?;
         let v = match variant {
             Some(name) => scene
-                .variants
-                .iter()
-                .find(|v| v.name == name)
+                .variant(name)
                 .ok_or(format!("{path} has no variant `{name}`"))?,
             None => &scene.variants[0],
         };

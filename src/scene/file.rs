@@ -381,6 +381,11 @@ impl Scene {
         })
     }
 
+    /// The variant named `name`, if the scene has one.
+    pub fn variant(&self, name: &str) -> Option<&Variant> {
+        self.variants.iter().find(|v| v.name == name)
+    }
+
     /// Reads and checks a scene file.
     pub fn load(path: &Path) -> Result<Scene> {
         let text = std::fs::read_to_string(path)
@@ -407,6 +412,14 @@ beta = 4.0
 params = { beta = 0.0 }
 [variants.deformable]
 "#;
+
+    #[test]
+    fn a_variant_is_found_by_its_name_only() {
+        let s = Scene::parse(OK, "t.toml").unwrap();
+        assert_eq!(s.variant("base").map(|v| v.params.beta), Some(0.0));
+        assert_eq!(s.variant("deformable").map(|v| v.params.beta), Some(4.0));
+        assert!(s.variant("Base").is_none() && s.variant("").is_none());
+    }
 
     #[test]
     fn parses_variants_with_overrides() {
