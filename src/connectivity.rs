@@ -1611,12 +1611,12 @@ mod tests {
 
     /// The `[8,10,2,1]` lattice with every coordinate perturbed by up to `perturb`, seed 5.
     fn lattice_8_10_2_1(perturb: f64) -> crate::Tissue {
-        let size = LatticeSize {
-            nx: 8,
-            ny: 10,
-            nz: 2,
-            ng: 1,
-        };
+        perturbed_lattice(8, 10, 2, perturb)
+    }
+
+    /// The `[nx, ny, nz, 1]` lattice perturbed by `perturb` on each axis, default parameters, seed 5.
+    fn perturbed_lattice(nx: u32, ny: u32, nz: u32, perturb: f64) -> crate::Tissue {
+        let size = LatticeSize { nx, ny, nz, ng: 1 };
         new_lattice(size, [perturb; 3], Params::default(), 5).unwrap()
     }
 
@@ -1804,13 +1804,7 @@ mod tests {
     #[test]
     fn the_spatial_order_of_the_tetrahedra_changes_nothing_but_their_order() {
         use rand::SeedableRng;
-        let size = LatticeSize {
-            nx: 12,
-            ny: 14,
-            nz: 3,
-            ng: 1,
-        };
-        let t = new_lattice(size, [0.1; 3], Params::default(), 5).unwrap();
+        let t = perturbed_lattice(12, 14, 3, 0.1);
         let (bx, z_gap, kinds) = (t.periodic_box(), t.params().z_gap, t.kinds().to_vec());
         let mut pos = t.positions().to_vec();
         let mut built = Connectivity::build(&pos, &kinds, bx, z_gap).unwrap();
@@ -1878,13 +1872,7 @@ mod tests {
     /// triangulation is built in).
     #[test]
     fn large_builds_are_in_spatial_order() {
-        let size = LatticeSize {
-            nx: 32,
-            ny: 36,
-            nz: 3,
-            ng: 1,
-        };
-        let t = new_lattice(size, [0.1; 3], Params::default(), 5).unwrap();
+        let t = perturbed_lattice(32, 36, 3, 0.1);
         let c = Connectivity::build(t.positions(), t.kinds(), t.periodic_box(), t.params().z_gap)
             .unwrap();
         assert!(c.tri.tetrahedra().len() >= SPATIAL_ORDER_TETS);
