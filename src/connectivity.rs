@@ -24,8 +24,8 @@ pub struct Connectivity {
     tri: PeriodicDelaunay,
     /// `s_k`: stored position of node `k` = wrapped position at build + `s_k . L`.
     wrap_shift: Vec<Shift>,
-    /// Edges and `S^E` in the triangulation's frame (positions wrapped at build).
-    tri_edges: Vec<PeriodicEdge>,
+    /// `S^E` in the triangulation's frame (positions wrapped at build); its edges are the
+    /// triangulation's own.
     tri_surface: Vec<PeriodicTriangle>,
     /// The sides `tri_surface` is made of, in [`side_order`], and the kinds they were found with (a
     /// repair recomputes only the sides of the tetrahedra it changed).
@@ -327,12 +327,10 @@ impl Connectivity {
         let mut tri = PeriodicDelaunay::build_with(&wrapped, bbox, &Options { gap: z_gap, lz })
             .map_err(geometry_error)?;
         order_if_large(&mut tri);
-        let tri_edges = tri.periodic_edges();
         let frame = tri.frame(Vec::new());
         let mut c = Connectivity {
             tri,
             wrap_shift,
-            tri_edges,
             tri_surface: Vec::new(),
             sides: Vec::new(),
             sides_kinds: Vec::new(),
@@ -528,7 +526,6 @@ impl Connectivity {
         self.wrap_shift = shifts;
         self.renewed_at = [Vec::new(), Vec::new()];
         self.renew_certificate(self.tri.positions().to_vec());
-        self.tri_edges = self.tri.periodic_edges();
         self.resurface(kinds, None);
         self.frame.len = [bbox.lx, bbox.ly, self.tri.lz()];
         self.frame.shear = self.tri.shear();
@@ -580,7 +577,6 @@ impl Connectivity {
             Some(c) => self.tri.recertify_changed(c, &rep.changed),
             None => self.renew_certificate(self.tri.positions().to_vec()),
         }
-        self.tri_edges = self.tri.periodic_edges();
         self.resurface(kinds, Some(&rep.changed));
         self.reframe();
         Some(rep.flips)
@@ -1026,7 +1022,6 @@ impl Connectivity {
                 r.clear();
             }
         }
-        self.tri_edges = self.tri.periodic_edges();
         self.resurface(kinds, None);
         self.reframe();
         Ok(())
@@ -1096,7 +1091,10 @@ impl Connectivity {
         self.generation = GENERATIONS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let ws = &self.wrap_shift;
         self.edges.clear();
-        self.edges.extend(self.tri_edges.iter().map(|e| {
+        // The triangulation's edges that do not cross the z gap, moved to the stored frame (not kept
+        // in the triangulation's frame too: at 10^5 nodes that copy was 99 bytes per node).
+        let periodic = self.tri.edges().iter().filter_map(|e| e.periodic_edge());
+        self.edges.extend(periodic.map(|e| {
             let (si, sj) = (ws[e.i as usize], ws[e.j as usize]);
             PeriodicEdge {
                 i: e.i,
@@ -1213,7 +1211,10 @@ impl Connectivity {
         let n_tets = self.tri.tetrahedra().len();
         let total = 3 * n_tets; // orientations plus faces counted once
         let mut items = std::mem::take(&mut self.scratch.2);
-        match &self.cert {
+        // Every selected item is tested: orientations, and faces from the smaller of their two
+        // tetrahedra. Without a certificate, every predicate is (not listed: at 10^5 nodes the list
+        // of all of them would be 24 bytes per tetrahedron, kept as the selection's capacity).
+        let (check, tested) = match &self.cert {
             Some(c) if c.tol.len() == n_tets => {
                 let (delta, dm) = (&mut self.scratch.0, &mut self.scratch.1);
                 let (_, scan, looked) = c.select(&self.tri, current, delta, dm, &mut items);
@@ -1223,23 +1224,18 @@ impl Connectivity {
                     Scan::Local => self.stats.local += 1,
                     Scan::Full => {}
                 }
+                (self.test(items.iter().copied()), items.len())
             }
             _ => {
                 items.clear();
-                for t in 0..n_tets as u32 {
-                    items.extend(
-                        (0..5u8)
-                            .filter(|&k| {
-                                k == 4 || self.tri.adjacent(t as usize, k as usize).0 >= t as usize
-                            })
-                            .map(|k| (t, k)),
-                    );
-                }
+                let all = (0..n_tets as u32).flat_map(|t| (0..5u8).map(move |k| (t, k)));
+                let faces_owned = (0..n_tets)
+                    .flat_map(|t| (0..4).map(move |k| (t, k)))
+                    .filter(|&(t, k)| self.tri.adjacent(t, k).0 >= t)
+                    .count();
+                (self.test(all), n_tets + faces_owned)
             }
-        }
-        // Every item is tested: orientations, and faces from the smaller of their two tetrahedra.
-        let tested = items.len();
-        let check = self.test(items.iter().copied());
+        };
         if self.audit.is_some() {
             let finding = self.audit_finding(&check);
             if let Some(a) = self.audit.as_mut() {
@@ -1248,6 +1244,11 @@ impl Connectivity {
                     a.record(m);
                 }
             }
+        }
+        // A burst of large selections (a transient) would leave its capacity behind for good (at 10^5
+        // nodes up to 24 bytes per tetrahedron): given back once the selections are far smaller.
+        if items.capacity() > 4 * items.len() + 4096 {
+            items.shrink_to(2 * items.len() + 1024);
         }
         self.scratch.2 = items;
         self.stats.checks += 1;

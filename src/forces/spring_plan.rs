@@ -52,17 +52,29 @@ struct EdgeList {
 }
 
 impl EdgeList {
-    /// Room for `m` more edges.
-    fn reserve(&mut self, m: usize) {
-        self.i.reserve(m);
-        self.j.reserve(m);
-        self.shift.reserve(m);
-        self.k.reserve(m);
-        self.orig.reserve(m);
+    /// Room for `m` edges in all (with `act`, the ghost list's flags too): kept where there is, else
+    /// made with `m / 16` to spare.
+    fn make_room(&mut self, m: usize, act: bool) {
+        fn room<T>(v: &mut Vec<T>, m: usize) {
+            if v.capacity() < m {
+                v.reserve_exact(m + m / 16 - v.len());
+            }
+        }
+        room(&mut self.i, m);
+        room(&mut self.j, m);
+        room(&mut self.shift, m);
+        room(&mut self.k, m);
+        room(&mut self.orig, m);
+        if act {
+            room(&mut self.act, m);
+        }
     }
 
     #[inline(always)]
-    fn push(&mut self, e: &PeriodicEdge, k: f64, orig: usize) {
+    fn push(&mut self, e: &PeriodicEdge, k: f64, orig: usize, act: bool) {
+        if self.i.len() == self.i.capacity() {
+            self.make_room(self.i.len() + 1, act);
+        }
         self.i.push(e.i);
         self.j.push(e.j);
         self.shift.push(e.shift);
@@ -141,11 +153,17 @@ impl SpringPlan {
                 found: edges.len(),
             });
         }
-        // Both lists together hold every edge: room for all in each, so that no push reallocates.
-        self.cells.reserve(edges.len());
-        self.ghosts.reserve(edges.len());
-        self.ghosts.act.reserve(edges.len());
         let kinds = std::mem::take(&mut self.kinds);
+        // Room for each list's edges, so that pushes rarely reallocate: when the lists together have
+        // less room than there are edges (the first plan), each list's edges are counted and room made
+        // for them with 1/16 to spare; a list that runs out later grows by 1/16 (`EdgeList::push`).
+        // Room for every edge in both lists was, at 10^5 nodes, 180 of the plan's 356 bytes per node.
+        if self.cells.i.capacity() + self.ghosts.i.capacity() < edges.len() {
+            let cell = |i: u32| kinds.get(i as usize).is_some_and(|k| k.is_cell());
+            let cell_cell = edges.iter().filter(|e| cell(e.i) & cell(e.j)).count();
+            self.cells.make_room(cell_cell, false);
+            self.ghosts.make_room(edges.len() - cell_cell, true);
+        }
         let mut bad = None;
         for (e, edge) in edges.iter().enumerate() {
             let (i, j) = (edge.i as usize, edge.j as usize);
@@ -157,9 +175,10 @@ impl SpringPlan {
                 }
             };
             if ki.is_cell() && kj.is_cell() {
-                self.cells.push(edge, params.k * params.adhesion(ki, kj), e);
+                self.cells
+                    .push(edge, params.k * params.adhesion(ki, kj), e, false);
             } else {
-                self.ghosts.push(edge, params.k_ghost, e);
+                self.ghosts.push(edge, params.k_ghost, e, true);
                 self.ghosts
                     .act
                     .push(u8::from(!ki.is_cell()) | (u8::from(!kj.is_cell()) << 1));
@@ -544,6 +563,55 @@ mod tests {
             plan.counts(),
             SpringPlan::new(&s.kinds, &s.edges, &p).unwrap().counts()
         );
+    }
+
+    /// The room each list keeps (its edges' arrays): at most its edges and 1/16 over the most it
+    /// has held, not every edge in both lists; and remaking a plan of no more edges allocates nothing.
+    #[test]
+    fn a_plan_keeps_room_for_its_own_edges_only() {
+        fn room(l: &EdgeList) -> [usize; 6] {
+            [
+                l.i.capacity(),
+                l.j.capacity(),
+                l.shift.capacity(),
+                l.k.capacity(),
+                l.orig.capacity(),
+                l.act.capacity(),
+            ]
+        }
+        let p = SpringParams::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut s = lattice_3d(8, 6, 3, 1);
+        perturb(&mut s, &mut rng, 0.3);
+        let mut plan = SpringPlan::new(&s.kinds, &s.edges, &p).unwrap();
+        let (nc, ng) = plan.counts();
+        assert!(nc > 0 && ng > 0 && nc + ng == s.edges.len());
+        for (l, m, act) in [(&plan.cells, nc, false), (&plan.ghosts, ng, true)] {
+            let r = room(l);
+            let want_act = if act { m } else { 0 };
+            assert!(
+                r[..5].iter().all(|&c| c >= m && c <= m + m / 16),
+                "{r:?} for {m}"
+            );
+            assert!(
+                r[5] >= want_act && r[5] <= want_act + want_act / 16,
+                "{r:?}"
+            );
+        }
+        // Fewer edges (a smaller lattice): the same buffers.
+        let before = (room(&plan.cells), room(&plan.ghosts));
+        let small = lattice_3d(6, 6, 3, 1);
+        plan.remake(&small.kinds, &small.edges, &p).unwrap();
+        assert_eq!((room(&plan.cells), room(&plan.ghosts)), before);
+        // More edges than the room: each list grows by about 1/16 at a time, not doubled.
+        let mut big = lattice_3d(12, 8, 3, 1);
+        perturb(&mut big, &mut rng, 0.3);
+        plan.remake(&big.kinds, &big.edges, &p).unwrap();
+        let (bc, bg) = plan.counts();
+        for (l, m) in [(&plan.cells, bc), (&plan.ghosts, bg)] {
+            let c = room(l)[0];
+            assert!(c >= m && c <= m + m / 16 + 1, "room {c} for {m} edges");
+        }
     }
 
     #[test]
