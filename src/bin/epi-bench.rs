@@ -569,11 +569,17 @@ fn bench_relaxation(b: &Budget) -> Result<(), String> {
 
 /// The resident set size of this process (bytes; Linux `/proc/self/status`, else 0).
 fn rss_bytes() -> u64 {
+    status_bytes("VmRSS:")
+}
+
+/// A size field of `/proc/self/status` (`VmRSS:`, `VmHWM:` the peak resident size), in bytes; 0 where
+/// there is none.
+fn status_bytes(field: &str) -> u64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
         .and_then(|s| {
             s.lines()
-                .find(|l| l.starts_with("VmRSS:"))
+                .find(|l| l.starts_with(field))
                 .and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
         })
         .map_or(0, |kb| kb * 1024)
@@ -584,8 +590,6 @@ fn rss_bytes() -> u64 {
 /// the model built, 2 steps (the first makes the skin certificate), then steps 3-12 timed, split by stage
 /// (`Model::step_times`), per node-step; the resident memory the model added, per node.
 fn bench_scale(b: &Budget) -> Result<(), String> {
-    // As the step section's transient: the exact lattice is all ties and does not move.
-    const SCALE_PERTURBATION: f64 = 0.1;
     let sizes: &[(u32, u32)] = if b.large {
         &[(4, 6), (14, 14), (44, 46), (140, 142), (448, 446)]
     } else {
@@ -596,7 +600,7 @@ fn bench_scale(b: &Budget) -> Result<(), String> {
          after 2 warm-up steps"
     );
     println!(
-        "  {:<16} {:>8} {:>8} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9} {:>10}",
+        "  {:<16} {:>8} {:>8} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9} {:>10} {:>10}",
         "size",
         "nodes",
         "build s",
@@ -606,44 +610,71 @@ fn bench_scale(b: &Budget) -> Result<(), String> {
         "forces",
         "integr",
         "events",
-        "B/node"
+        "B/node",
+        "peak"
     );
     for &(nx, ny) in sizes {
-        let s = size(nx, ny, 3, 1);
-        let rss0 = rss_bytes();
-        let t0 = Instant::now();
-        let t = new_lattice(s, [SCALE_PERTURBATION; 3], Params::default(), 1)
-            .map_err(|e| e.to_string())?;
-        let mut m = Model::new(t).map_err(|e| e.to_string())?;
-        let build = t0.elapsed().as_secs_f64();
-        let n = m.len();
-        // The same window at every size (steps 3-12 of the relaxation), so that the figures compare.
-        let steps = 10;
-        m.step(2).map_err(|e| e.to_string())?;
-        let before = m.step_times();
-        let t1 = Instant::now();
-        m.step(steps).map_err(|e| e.to_string())?;
-        let wall = t1.elapsed().as_secs_f64();
-        let after = m.step_times();
-        let rss = rss_bytes().saturating_sub(rss0);
-        let per = |x: f64| x / (steps as f64 * n as f64) * 1e9;
-        println!(
-            "  {:<16} {:>8} {:>8.2} {:>6} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>10.0}",
-            fmt_size(&s),
-            n,
-            build,
-            steps,
-            per(wall),
-            per(after.connectivity - before.connectivity),
-            per(after.forces - before.forces),
-            per(after.integration - before.integration),
-            per(after.events - before.events),
-            rss as f64 / n as f64
-        );
+        // Each size in a process of its own (this program, `--scale-size NX NY`), so that its memory
+        // is not what the sizes before left to the allocator; in this one where that fails.
+        let child = std::env::current_exe().and_then(|exe| {
+            std::process::Command::new(exe)
+                .args(["--scale-size", &nx.to_string(), &ny.to_string()])
+                .stderr(std::process::Stdio::inherit())
+                .output()
+        });
+        match child {
+            Ok(out) if out.status.success() => print!("{}", String::from_utf8_lossy(&out.stdout)),
+            _ => {
+                println!("  (the next size measured in this process: it could not start another)");
+                scale_row(nx, ny)?;
+            }
+        }
     }
     println!(
         "  (total: wall time of Model::step per node-step; B/node: resident memory added by building and \
-         stepping the model, per node)"
+         stepping the model, per node, and peak: the most it reached; each size in a new process)"
+    );
+    Ok(())
+}
+
+/// The perturbation of the scale section's sheets, as the step section's transient: the exact lattice
+/// is all ties and does not move.
+const SCALE_PERTURBATION: f64 = 0.1;
+
+/// One row of [`bench_scale`]: the sheet `[nx, ny, 3, 1]` built, stepped and measured in this process.
+fn scale_row(nx: u32, ny: u32) -> Result<(), String> {
+    let s = size(nx, ny, 3, 1);
+    let rss0 = rss_bytes();
+    let t0 = Instant::now();
+    let t =
+        new_lattice(s, [SCALE_PERTURBATION; 3], Params::default(), 1).map_err(|e| e.to_string())?;
+    let mut m = Model::new(t).map_err(|e| e.to_string())?;
+    let build = t0.elapsed().as_secs_f64();
+    let n = m.len();
+    // The same window at every size (steps 3-12 of the relaxation), so that the figures compare.
+    let steps = 10;
+    m.step(2).map_err(|e| e.to_string())?;
+    let before = m.step_times();
+    let t1 = Instant::now();
+    m.step(steps).map_err(|e| e.to_string())?;
+    let wall = t1.elapsed().as_secs_f64();
+    let after = m.step_times();
+    let rss = rss_bytes().saturating_sub(rss0);
+    let peak = status_bytes("VmHWM:").saturating_sub(rss0);
+    let per = |x: f64| x / (steps as f64 * n as f64) * 1e9;
+    println!(
+        "  {:<16} {:>8} {:>8.2} {:>6} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>10.0} {:>10.0}",
+        fmt_size(&s),
+        n,
+        build,
+        steps,
+        per(wall),
+        per(after.connectivity - before.connectivity),
+        per(after.forces - before.forces),
+        per(after.integration - before.integration),
+        per(after.events - before.events),
+        rss as f64 / n as f64,
+        peak as f64 / n as f64
     );
     Ok(())
 }
@@ -725,6 +756,23 @@ fn main() -> ExitCode {
                     return ExitCode::from(2);
                 }
             },
+            // One row of the scale section, in a process of its own (see `bench_scale`).
+            "--scale-size" => {
+                let mut dim = || it.next().and_then(|v| v.parse::<u32>().ok());
+                return match (dim(), dim()) {
+                    (Some(nx), Some(ny)) => match scale_row(nx, ny) {
+                        Ok(()) => ExitCode::SUCCESS,
+                        Err(e) => {
+                            eprintln!("epi-bench: scale row [{nx},{ny},3,1]: {e}");
+                            ExitCode::FAILURE
+                        }
+                    },
+                    _ => {
+                        eprintln!("epi-bench: `--scale-size` needs NX NY\n{USAGE}");
+                        ExitCode::from(2)
+                    }
+                };
+            }
             "--help" | "-h" => {
                 println!("{USAGE}");
                 return ExitCode::SUCCESS;
