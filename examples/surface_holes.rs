@@ -52,7 +52,7 @@ fn cells_only_surface(m: &Model) -> Vec<PeriodicTriangle> {
             continue;
         }
         let o = f.vertices[0].1;
-        let mut key: Vec<(u32, [i32; 2])> = f
+        let mut key: Vec<(u32, [i8; 2])> = f
             .vertices
             .iter()
             .map(|v| (cells[v.0 as usize] as u32, [v.1[0] - o[0], v.1[1] - o[1]]))
@@ -61,7 +61,7 @@ fn cells_only_surface(m: &Model) -> Vec<PeriodicTriangle> {
         let b = key[0].1;
         out.push(PeriodicTriangle {
             v: [key[0].0, key[1].0, key[2].0],
-            shift: [0, 1, 2].map(|k| [key[k].1[0] - b[0], key[k].1[1] - b[1]]),
+            shift: [0, 1, 2].map(|k| [0, 1].map(|d| i32::from(key[k].1[d] - b[d]))),
         });
     }
     out.sort_by_key(|t| (t.v, t.shift));

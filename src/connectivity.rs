@@ -10,7 +10,7 @@
 //! of the wrapped triangulation becomes `(i, j, shift - s_j + s_i)`. Energies are then smooth functions of
 //! the stored positions for as long as the connectivity is kept.
 
-use crate::delaunay::predicates::Frame;
+use crate::delaunay::predicates::{narrow_offset, Frame};
 use crate::delaunay::{
     Certificate, DelaunayError, Image, Options, PeriodicDelaunay, Scan, UpdateOutcome, FACE,
 };
@@ -1094,6 +1094,9 @@ impl Connectivity {
         // The triangulation's edges that do not cross the z gap, moved to the stored frame (not kept
         // in the triangulation's frame too: at 10^5 nodes that copy was 99 bytes per node).
         let periodic = self.tri.edges().iter().filter_map(|e| e.periodic_edge());
+        // Room for all of the triangulation's edges (those across the z gap are ~11% more than
+        // needed), not the doubling growth of an extend from a filter (up to 2x).
+        self.edges.reserve_exact(self.tri.edges().len());
         self.edges.extend(periodic.map(|e| {
             let (si, sj) = (ws[e.i as usize], ws[e.j as usize]);
             PeriodicEdge {
@@ -1360,11 +1363,14 @@ impl Connectivity {
         self.stats
     }
 
-    /// The image `(v, o)` of the triangulation as an image of the stored positions.
+    /// The image `(v, o)` of the triangulation as an image of the stored positions; `None` when its
+    /// offset does not fit a byte (a node wrapped over a hundred times since the build: the check then
+    /// fails as on an inconsistent complex, and the triangulation is rebuilt).
     #[inline]
-    fn stored(ws: &[Shift], im: Image) -> Image {
+    fn stored(ws: &[Shift], im: Image) -> Option<Image> {
         let s = ws[im.0 as usize];
-        (im.0, [im.1[0] - s[0], im.1[1] - s[1], im.1[2]])
+        let o = im.1.map(i32::from);
+        Some((im.0, narrow_offset([o[0] - s[0], o[1] - s[1], o[2]])?))
     }
 
     /// The exact test of predicate `(t, k)` on `self.frame` (`k = 4`: the orientation of `t`, true when
@@ -1373,7 +1379,13 @@ impl Connectivity {
     fn holds(&self, t: u32, k: u8) -> Option<bool> {
         let ws = &self.wrap_shift;
         let tu = t as usize;
-        let v = self.tri.tetrahedra()[tu].map(|im| Self::stored(ws, im));
+        let [a, b, c, d] = self.tri.tetrahedra()[tu];
+        let v = [
+            Self::stored(ws, a)?,
+            Self::stored(ws, b)?,
+            Self::stored(ws, c)?,
+            Self::stored(ws, d)?,
+        ];
         // Robust's convention: orient3d(b, a, c, d) > 0 for a positively oriented tetrahedron.
         let rv = [v[1], v[0], v[2], v[3]];
         if k == 4 {
@@ -1382,7 +1394,7 @@ impl Connectivity {
         let far = self.tri.opposite(tu, k as usize)?;
         Some(
             self.frame
-                .insphere_sos([rv[0], rv[1], rv[2], rv[3], Self::stored(ws, far)])
+                .insphere_sos([rv[0], rv[1], rv[2], rv[3], Self::stored(ws, far)?])
                 <= 0,
         )
     }
@@ -1589,7 +1601,7 @@ fn surface_sides_of(tri: &PeriodicDelaunay, kinds: &[Kind], t: usize, out: &mut 
         oriented.rotate_left(first);
         let o = oriented[0].1;
         let oriented = oriented.map(|v| (v.0, [v.1[0] - o[0], v.1[1] - o[1], v.1[2] - o[2]]));
-        let shift = oriented.map(|v| [v.1[0], v.1[1]]);
+        let shift = oriented.map(|v| [i32::from(v.1[0]), i32::from(v.1[1])]);
         let tri = PeriodicTriangle {
             v: oriented.map(|v| v.0),
             shift,
@@ -1934,6 +1946,45 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Images are stored with a byte per offset (at most `OFFSET_BOUND`, 63, in absolute value): when
+    /// the nodes go round the box more times than that (here every node, one period in x per step,
+    /// 80 times: a translation), the check cannot name their images, the refresh falls back to the
+    /// general update, which renames the triangulation to the wrapped positions (wrap shifts back to
+    /// 0), and the connectivity stays, step after step, what a fresh build gives.
+    #[test]
+    fn nodes_that_go_round_the_box_many_times_keep_a_correct_connectivity() {
+        let t = lattice_8_10_2_1(0.1);
+        let (bx, z_gap, kinds) = (t.periodic_box(), t.params().z_gap, t.kinds().to_vec());
+        let pos = t.positions().to_vec();
+        let mut c = Connectivity::build(&pos, &kinds, bx, z_gap).unwrap();
+        let lz = c.triangulation().lz();
+        let fresh = Connectivity::build_with_period(&pos, &kinds, bx, z_gap, Some(lz)).unwrap();
+        let sorted = |e: &[PeriodicEdge]| {
+            let mut e = e.to_vec();
+            e.sort();
+            e
+        };
+        let mut renamed = Vec::new();
+        for step in 0..80 {
+            // Every node moved by +lx and wrapped back: the same stored positions, one more wrap.
+            c.apply_wraps(&vec![[1, 0]; pos.len()]);
+            c.refresh(&pos, &kinds).unwrap();
+            let w = c.wrap_shift[0][0];
+            assert!(c.wrap_shift.iter().all(|s| *s == [w, 0]), "step {step}");
+            if w == 0 {
+                renamed.push(step);
+            }
+            assert_eq!(sorted(fresh.edges()), sorted(c.edges()), "step {step}");
+            assert_eq!(fresh.surface().len(), c.surface().len(), "step {step}");
+        }
+        // Kept in place while the offsets fit (wrap shifts down to -63), renamed at the 64th wrap.
+        assert_eq!(
+            renamed,
+            vec![63],
+            "wrap shifts back to 0 at steps {renamed:?}"
+        );
     }
 
     fn halved_moves(local_halving_tets: usize) -> CheckStats {

@@ -586,12 +586,14 @@ mod filter_tests {
         for round in 0..40 {
             let lattice = round % 2 == 0;
             let f = frame(27, &mut rng, lattice);
-            // Images near one far offset: coordinates of order 1e3 periods, differences of order one
-            // period, so that rounding the image coordinates costs far more than rounding differences.
-            let far = [0, 1, 2].map(|_| rng.random_range(-3000i32..=3000));
+            // Images near one far offset: coordinates of tens of periods (the farthest an image can
+            // be: `OFFSET_BOUND`; the builds make them at most `MAX_OFFSET` away), differences of
+            // order one period, so that rounding the image coordinates costs more than rounding
+            // differences.
+            let far = [0, 1, 2].map(|_| rng.random_range(-60i8..=60));
             let pts: Vec<Image> = (0..200)
                 .map(|_| {
-                    let o = [0, 1, 2].map(|k| far[k] + rng.random_range(-1i32..=1));
+                    let o = [0, 1, 2].map(|k| far[k] + rng.random_range(-1i8..=1));
                     (rng.random_range(0..27u32), o)
                 })
                 .collect();

@@ -11,7 +11,7 @@ use super::bowyer_watson::{hilbert_index, CloudTriangulation};
 use super::expansion as ex;
 use super::fxhash::FxHashMap;
 use super::grid::Grid;
-use super::predicates::{key_cmp, Frame, Image};
+use super::predicates::{key_cmp, Frame, Image, MAX_OFFSET};
 use super::{DelaunayError, Edge, Offset, Options, PeriodicDelaunay, FACE};
 use crate::geometry::{PeriodicBox, Vec3};
 
@@ -221,6 +221,16 @@ fn cloud_round(
     let hi = [lx + m[0], ly + m[1], zmin + lz + m[2]];
     // (One more image in x and y: the z images are sheared by less than a period.)
     let kmax = [0, 1, 2].map(|k| (m[k] / f.len[k]).ceil() as i32 + 1 + (k < 2) as i32);
+    if let Some(k) = kmax.iter().position(|&x| !(0..=MAX_OFFSET).contains(&x)) {
+        return Err(DelaunayError::Failed {
+            reason: format!(
+                "the image cloud would need images {} periods away along axis {k} (at most \
+                 {MAX_OFFSET}): the box is too small for the points' spacing (margin {:?}, box {:?})",
+                kmax[k], m, f.len
+            ),
+        });
+    }
+    let kmax = kmax.map(|x| x as i8);
     let mut cloud: Vec<Image> = Vec::new();
     for node in 0..n as u32 {
         for ox in -kmax[0]..=kmax[0] {
@@ -314,7 +324,7 @@ fn cloud_round(
     let mut seen: FxHashMap<[Image; 4], u32> = FxHashMap::default();
     let mut out = Vec::with_capacity(cand.len());
     // For each cloud tetrahedron that is a translate of an extracted one: (class, translation).
-    let mut class = vec![(u32::MAX, [0i32; 3]); tri.verts.len()];
+    let mut class = vec![(u32::MAX, [0i8; 3]); tri.verts.len()];
     let mut rep: Vec<(u32, Offset)> = Vec::with_capacity(cand.len());
     for &(t, cc, r, err) in &cand {
         let v = tri.verts[t as usize].map(|x| tri.points[x as usize]);
@@ -360,7 +370,7 @@ fn cloud_round(
     // Adjacency from the cloud where the neighbour is a translate of a certified tetrahedron: then it
     // is the true neighbour (the tetrahedron on the other side of a face is unique). Near the
     // cloud's edge a neighbour may be an artefact of the finite cloud; those faces are paired later.
-    let mut adj = vec![[(u32::MAX, [0i32; 3]); 4]; out.len()];
+    let mut adj = vec![[(u32::MAX, [0i8; 3]); 4]; out.len()];
     let mut paired = vec![0u8; out.len()];
     for (c, &(t, tr)) in rep.iter().enumerate() {
         for k in 0..4 {
@@ -550,12 +560,23 @@ fn finish(
         }
         let rr = r + 2.0 * err + 1e-9 * (r + 1.0);
         let mut on: Vec<Image> = v.to_vec();
-        let _ = grid.for_each_near(f, c, rr, |im| {
-            if !v.contains(&im) && f.insphere([v[0], v[1], v[2], v[3], im]) == 0 {
-                on.push(im);
-            }
-            Ok::<(), ()>(())
-        });
+        grid.for_each_near(
+            f,
+            c,
+            rr,
+            |im| {
+                if !v.contains(&im) && f.insphere([v[0], v[1], v[2], v[3], im]) == 0 {
+                    on.push(im);
+                }
+                Ok(())
+            },
+            |o| DelaunayError::Failed {
+                reason: format!(
+                    "the circumsphere of tetrahedron {v:?} reaches images at offset {o:?}, beyond \
+                     what an image can hold"
+                ),
+            },
+        )?;
         if on.len() > 4 {
             for i in 0..on.len() {
                 if on[i + 1..].iter().any(|q| q.0 == on[i].0) {
@@ -623,7 +644,7 @@ pub(crate) fn neighbours_from_edges(n: usize, edges: &[Edge]) -> (Vec<u32>, Vec<
         nbr_start[i + 1] = nbr_start[i] + count[i];
     }
     let mut fill = nbr_start.clone();
-    let mut nbr = vec![(0u32, [0i32; 3]); nbr_start[n] as usize];
+    let mut nbr = vec![(0u32, [0i8; 3]); nbr_start[n] as usize];
     for e in edges {
         nbr[fill[e.i as usize] as usize] = (e.j, e.shift);
         fill[e.i as usize] += 1;
@@ -640,7 +661,7 @@ pub(crate) fn neighbours_from_edges(n: usize, edges: &[Edge]) -> (Vec<u32>, Vec<
 pub(crate) fn pair_faces(tets: &[[Image; 4]]) -> Result<Vec<[(u32, Offset); 4]>, String> {
     let mut open: FxHashMap<[Image; 3], (u32, usize, Offset)> = FxHashMap::default();
     open.reserve(tets.len() * 2);
-    let mut adj = vec![[(u32::MAX, [0i32; 3]); 4]; tets.len()];
+    let mut adj = vec![[(u32::MAX, [0i8; 3]); 4]; tets.len()];
     for (t, v) in tets.iter().enumerate() {
         for k in 0..4 {
             let (fv, tr) = normalise(FACE[k].map(|m| v[m]));
@@ -674,8 +695,6 @@ pub(crate) fn pair_faces(tets: &[[Image; 4]]) -> Result<Vec<[(u32, Offset); 4]>,
 /// sort), then each node's few keys (the other node and the packed shift, whose integer order is the
 /// order of `Edge`) sorted and deduplicated. Several times faster than sorting all `6 T` edges at once.
 pub(crate) fn edge_list(tets: &[[Image; 4]]) -> Vec<Edge> {
-    // Shifts within (-B, B) pack into 10 bits each.
-    const B: i32 = 512;
     let n = tets
         .iter()
         .flat_map(|v| v.iter().map(|x| x.0))
@@ -685,11 +704,7 @@ pub(crate) fn edge_list(tets: &[[Image; 4]]) -> Vec<Edge> {
     for v in tets {
         for i in 0..4 {
             for j in i + 1..4 {
-                let e = Edge::between(v[i], v[j]);
-                if !e.shift.iter().all(|&x| x > -B && x < B) {
-                    return edge_list_wide(tets);
-                }
-                start[e.i as usize + 1] += 1;
+                start[Edge::between(v[i], v[j]).i as usize + 1] += 1;
             }
         }
     }
@@ -698,8 +713,11 @@ pub(crate) fn edge_list(tets: &[[Image; 4]]) -> Vec<Edge> {
     }
     let mut fill = start.clone();
     let mut keys = vec![0u64; start[n] as usize];
-    let pack =
-        |s: Offset| (((s[0] + B) as u64) << 20) | (((s[1] + B) as u64) << 10) | (s[2] + B) as u64;
+    // A shift's three bytes, each biased by 128 so that the packed order is the signed order.
+    let pack = |s: Offset| {
+        s.iter()
+            .fold(0u64, |a, &x| a << 8 | u64::from((x as u8) ^ 0x80))
+    };
     for v in tets {
         for i in 0..4 {
             for j in i + 1..4 {
@@ -710,7 +728,7 @@ pub(crate) fn edge_list(tets: &[[Image; 4]]) -> Vec<Edge> {
             }
         }
     }
-    let unpack = |k: u64, p: u32| ((k >> p) & 0x3ff) as i32 - B;
+    let unpack = |k: u64, p: u32| (((k >> p) as u8) ^ 0x80) as i8;
     let mut edges = Vec::with_capacity(keys.len() / 4);
     for i in 0..n {
         let bucket = &mut keys[start[i] as usize..start[i + 1] as usize];
@@ -721,22 +739,11 @@ pub(crate) fn edge_list(tets: &[[Image; 4]]) -> Vec<Edge> {
                 edges.push(Edge {
                     i: i as u32,
                     j: (k >> 32) as u32,
-                    shift: [unpack(k, 20), unpack(k, 10), unpack(k, 0)],
+                    shift: [unpack(k, 16), unpack(k, 8), unpack(k, 0)],
                 });
                 last = k;
             }
         }
     }
-    edges
-}
-
-/// `edge_list` for shifts of any size: sorts the edges themselves.
-fn edge_list_wide(tets: &[[Image; 4]]) -> Vec<Edge> {
-    let mut edges: Vec<Edge> = tets
-        .iter()
-        .flat_map(|v| (0..4).flat_map(move |i| (i + 1..4).map(move |j| Edge::between(v[i], v[j]))))
-        .collect();
-    edges.sort_unstable();
-    edges.dedup();
     edges
 }

@@ -1,6 +1,6 @@
 //! A uniform grid over the base positions, to find the images of points near a sphere.
 
-use super::predicates::{Frame, Image};
+use super::predicates::{narrow_offset, Frame, Image};
 use crate::geometry::Vec3;
 
 /// The uniform grid over the base positions.
@@ -73,13 +73,15 @@ impl Grid {
 impl Grid {
     /// Calls `visit` on every image `(node, offset)` whose position lies within distance `rr` of `c`
     /// (in floating point; callers pad `rr` for rounding), over every image offset whose translate of
-    /// the ball meets the points' bounding box. Stops at the first error.
+    /// the ball meets the points' bounding box. Stops at the first error; `too_far(offset)` is the
+    /// error for an image whose offset does not fit an [`Image`] (a ball over a hundred periods wide).
     pub(crate) fn for_each_near<E>(
         &self,
         f: &Frame,
         c: [f64; 3],
         rr: f64,
         mut visit: impl FnMut(Image) -> Result<(), E>,
+        too_far: impl Fn([i32; 3]) -> E,
     ) -> Result<(), E> {
         // Offsets whose translate of the ball meets the grid: z first, then x and y for that z (a z
         // period also shears x and y).
@@ -119,7 +121,7 @@ impl Grid {
                                     let p = f.base[q as usize];
                                     let d2: f64 = (0..3).map(|k| (p[k] - cs[k]).powi(2)).sum();
                                     if d2 <= rr * rr {
-                                        visit((q, o))?;
+                                        visit((q, narrow_offset(o).ok_or_else(|| too_far(o))?))?;
                                     }
                                 }
                             }

@@ -92,6 +92,7 @@ impl PeriodicDelaunay {
             alive: vec![true; n_t],
             free: Vec::new(),
             corrupt: false,
+            far: std::cell::Cell::new(false),
             undo: Some(Undo {
                 len: n_t,
                 saved: Vec::new(),
@@ -129,8 +130,9 @@ impl PeriodicDelaunay {
         let (len, sh) = (f.len, f.shear);
         // The image of q nearest to a point (z first: a z period also shears x and y).
         let near = |c: [f64; 3]| -> Image {
-            let oz = ((c[2] - p[2]) / len[2]).round() as i32;
-            let o = [0, 1].map(|k| ((c[k] - p[k] - oz as f64 * sh[k]) / len[k]).round() as i32);
+            // (Saturating casts: an offset beyond a byte is no point's nearest image.)
+            let oz = ((c[2] - p[2]) / len[2]).round() as i8;
+            let o = [0, 1].map(|k| ((c[k] - p[k] - oz as f64 * sh[k]) / len[k]).round() as i8);
             (m, [o[0], o[1], oz])
         };
         // A tetrahedron in conflict, with q's image in its frame.
@@ -195,7 +197,7 @@ impl PeriodicDelaunay {
             let slot = take_slot(&mut mesh, &mut slots, idx);
             mesh.tets[slot as usize] = w;
             mesh.alive[slot as usize] = true;
-            let mut a = [(u32::MAX, [0i32; 3]); 4];
+            let mut a = [(u32::MAX, [0i8; 3]); 4];
             a[k] = (u, su);
             // Back pointer in the outside neighbour (frame of u: minus su).
             match back_entry(&mesh, u, su, w, k, (t, back_old)) {
@@ -452,7 +454,7 @@ impl PeriodicDelaunay {
         }
         for &lt in &hole {
             let slot = slot_of[&lt];
-            let mut a = [(u32::MAX, [0i32; 3]); 4];
+            let mut a = [(u32::MAX, [0i8; 3]); 4];
             for (kout, kloc) in [(0usize, 1usize), (1, 0), (2, 2), (3, 3)] {
                 // Output local index kout is local vertex kloc (the swap above).
                 let key = face_of(lt, kloc);

@@ -70,8 +70,9 @@ pub fn shear_of(lx: f64, ly: f64) -> [f64; 2] {
     [SHEAR[0] * lx, SHEAR[1] * ly]
 }
 
-/// Integer image offset along x, y and z (z in units of the connectivity period `lz`).
-pub type Offset = [i32; 3];
+/// Integer image offset along x, y and z (z in units of the connectivity period `lz`), a byte each as
+/// in [`Image`].
+pub type Offset = [i8; 3];
 
 /// Build options.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -112,7 +113,7 @@ impl Edge {
         (!self.crosses_gap()).then_some(PeriodicEdge {
             i: self.i,
             j: self.j,
-            shift: [self.shift[0], self.shift[1]],
+            shift: [i32::from(self.shift[0]), i32::from(self.shift[1])],
         })
     }
 
@@ -177,7 +178,7 @@ impl TetFace {
         let o = r[0].1;
         Some(PeriodicTriangle {
             v: r.map(|x| x.0),
-            shift: r.map(|x| [x.1[0] - o[0], x.1[1] - o[1]]),
+            shift: r.map(|x| [0, 1].map(|k| i32::from(x.1[k]) - i32::from(o[k]))),
         })
     }
 }

@@ -43,8 +43,29 @@ use super::bowyer_watson::{insphere_bounded, orient3d_bounded};
 use super::expansion::{self as ex, Expansion};
 use std::cmp::Ordering;
 
-/// A point of the covering space: node index and integer image offset along x, y, z.
-pub type Image = (u32, [i32; 3]);
+/// A point of the covering space: node index and integer image offset along x, y, z. The offsets are
+/// stored in a byte each (a tetrahedron's four images in 32 bytes instead of 64: at 10^6 nodes the
+/// triangulation's largest array); the images a build makes are at most `MAX_OFFSET` (15) periods away,
+/// so that the sums and differences of a few offsets fit.
+pub type Image = (u32, [i8; 3]);
+
+/// The largest image offset a build makes (in absolute value, per axis); a margin that would need more
+/// is an error (a box far smaller than the points' spacing).
+pub(crate) const MAX_OFFSET: i32 = 15;
+
+/// The largest stored offset (in absolute value): the difference of two stored offsets fits a byte.
+pub(crate) const OFFSET_BOUND: i32 = 63;
+
+/// `o` as a stored offset, when each component is within [`OFFSET_BOUND`].
+#[inline]
+pub(crate) fn narrow_offset(o: [i32; 3]) -> Option<[i8; 3]> {
+    let fit = |x: i32| {
+        (-OFFSET_BOUND..=OFFSET_BOUND)
+            .contains(&x)
+            .then_some(x as i8)
+    };
+    Some([fit(o[0])?, fit(o[1])?, fit(o[2])?])
+}
 
 /// The coordinates the predicates read: base positions (nodes, then any auxiliary vertices) and the
 /// three periods.
@@ -446,24 +467,30 @@ fn ex_det3(a: &[Expansion; 3], b: &[Expansion; 3], c: &[Expansion; 3]) -> Expans
     ex::sum(&t, &ex::mul(&a[2], &m3))
 }
 
+/// The offset of `p` relative to `o`'s, widened (the stored offsets are `i8`).
+#[inline(always)]
+fn offset_diff(p: Image, o: Image) -> [i32; 3] {
+    [0, 1, 2].map(|k| i32::from(p.1[k]) - i32::from(o.1[k]))
+}
+
 impl Frame {
     #[inline(always)]
     fn fe_rel(&self, p: Image, o: Image) -> [Fe; 3] {
         let (a, e) = (self.base[p.0 as usize], self.base[o.0 as usize]);
-        let dz = p.1[2] - o.1[2];
+        let [dx, dy, dz] = offset_diff(p, o);
         [
-            fe_diff2(a[0], e[0], p.1[0] - o.1[0], self.len[0], dz, self.shear[0]),
-            fe_diff2(a[1], e[1], p.1[1] - o.1[1], self.len[1], dz, self.shear[1]),
+            fe_diff2(a[0], e[0], dx, self.len[0], dz, self.shear[0]),
+            fe_diff2(a[1], e[1], dy, self.len[1], dz, self.shear[1]),
             fe_diff(a[2], e[2], dz, self.len[2]),
         ]
     }
     #[inline]
     pub(crate) fn ex_rel(&self, p: Image, o: Image) -> [Expansion; 3] {
         let (a, e) = (self.base[p.0 as usize], self.base[o.0 as usize]);
-        let dz = p.1[2] - o.1[2];
+        let [dx, dy, dz] = offset_diff(p, o);
         [
-            ex_diff2(a[0], e[0], p.1[0] - o.1[0], self.len[0], dz, self.shear[0]),
-            ex_diff2(a[1], e[1], p.1[1] - o.1[1], self.len[1], dz, self.shear[1]),
+            ex_diff2(a[0], e[0], dx, self.len[0], dz, self.shear[0]),
+            ex_diff2(a[1], e[1], dy, self.len[1], dz, self.shear[1]),
             ex_diff(a[2], e[2], dz, self.len[2]),
         ]
     }
@@ -472,7 +499,7 @@ impl Frame {
     #[inline]
     pub fn rel_f64(&self, p: Image, o: Image) -> [f64; 3] {
         let (a, e) = (self.base[p.0 as usize], self.base[o.0 as usize]);
-        let d = [p.1[0] - o.1[0], p.1[1] - o.1[1], p.1[2] - o.1[2]];
+        let d = offset_diff(p, o);
         [
             (a[0] - e[0]) + d[0] as f64 * self.len[0] + d[2] as f64 * self.shear[0],
             (a[1] - e[1]) + d[1] as f64 * self.len[1] + d[2] as f64 * self.shear[1],
@@ -667,7 +694,7 @@ impl Frame {
     #[inline]
     pub fn coord(&self, p: Image) -> [f64; 3] {
         let b = self.base[p.0 as usize];
-        let t = self.translation(p.1);
+        let t = self.translation(p.1.map(i32::from));
         [b[0] + t[0], b[1] + t[1], b[2] + t[2]]
     }
 

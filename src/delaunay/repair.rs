@@ -48,8 +48,9 @@ impl PeriodicDelaunay {
         mesh.ws = Some(ws);
         let result = lawson(&mut mesh, seeds);
         let flips = match result {
-            Ok(flips) => flips,
-            Err(r) => {
+            Ok(flips) if !mesh.far.get() => flips,
+            result => {
+                let r = result.err().unwrap_or(RebuildReason::FarOffset);
                 mesh.rollback();
                 self.tets = mesh.tets;
                 self.adjacent = mesh.adj;
@@ -133,7 +134,7 @@ impl PeriodicDelaunay {
         changed.sort_unstable();
         changed.dedup();
         // Normalise the frames of the changed tetrahedra and translate the shifts that refer to them.
-        let mut shift_of = vec![[0i32; 3]; changed.len()];
+        let mut shift_of = vec![[0i8; 3]; changed.len()];
         for (i, &t) in changed.iter().enumerate() {
             let (nv, a) = normalise(mesh.tets[t as usize]);
             mesh.tets[t as usize] = nv;

@@ -131,7 +131,7 @@ fn exact_predicates_are_translation_invariant() {
         };
         let mut zeros = 0;
         for it in 0..3000 {
-            let o0: [i32; 3] = [0, 1, 2].map(|_| rng.random_range(-1..=1));
+            let o0: [i8; 3] = [0, 1, 2].map(|_| rng.random_range(-1..=1));
             let mut p: [Image; 5] = [0; 5].map(|_| {
                 (
                     rng.random_range(0..n),
@@ -143,7 +143,7 @@ fn exact_predicates_are_translation_invariant() {
                 p[4] = (p[0].0, p[0].1);
                 p[4].0 = (p[4].0 + 1) % n;
             }
-            let t: [i32; 3] = [0, 1, 2].map(|_| rng.random_range(-3..=3));
+            let t: [i8; 3] = [0, 1, 2].map(|_| rng.random_range(-3..=3));
             let q = p.map(|(m, o)| (m, [o[0] + t[0], o[1] + t[1], o[2] + t[2]]));
             let o4 = |p: &[Image; 5]| [p[0], p[1], p[2], p[3]];
             let s = f.orient3d(o4(&p));
@@ -266,7 +266,7 @@ fn symbolic_perturbation_is_consistent_and_matches_explicit_lift() {
             let j = rng.random_range(i..idx.len());
             idx.swap(i, j);
         }
-        let t: [i32; 3] = [0, 1, 2].map(|_| rng.random_range(-2..=2));
+        let t: [i8; 3] = [0, 1, 2].map(|_| rng.random_range(-2..=2));
         let p: [Image; 5] = [0, 1, 2, 3, 4].map(|i| (idx[i], t));
         assert_eq!(f.insphere(p), 0, "cospherical");
         let reference = f.insphere_sos(p);
@@ -388,7 +388,7 @@ fn lattice_neighbours_in_plane(nx: usize, ny: usize, nz: usize, ng: usize) {
                 continue;
             }
             assert_eq!(s[2], 0);
-            let pj = b.image(pts[j as usize], [s[0], s[1]]);
+            let pj = b.image(pts[j as usize], [s[0], s[1]].map(i32::from));
             let d = crate::geometry::norm(crate::geometry::sub(pj, pts[i]));
             assert!(
                 (d - 1.0).abs() < 1e-12,
@@ -501,11 +501,9 @@ fn shifted_edges(edges: &[Edge], w: &[[i32; 2]], relabel: &[u32]) -> Vec<Edge> {
         .map(|e| {
             // p_i' = p_i + t - w_i L  =>  s' = s + w_j - w_i
             let (i, j) = (e.i as usize, e.j as usize);
-            let s = [
-                e.shift[0] + w[j][0] - w[i][0],
-                e.shift[1] + w[j][1] - w[i][1],
-                e.shift[2],
-            ];
+            let o = e.shift.map(i32::from);
+            let s = [o[0] + w[j][0] - w[i][0], o[1] + w[j][1] - w[i][1], o[2]];
+            let s = crate::delaunay::predicates::narrow_offset(s).expect("small shift");
             Edge::between((relabel[i], [0, 0, 0]), (relabel[j], s))
         })
         .collect();
@@ -699,6 +697,20 @@ fn every_error_path_returns_its_variant() {
     };
     assert!(matches!(e, DelaunayError::BoxTooSmall { .. }), "{e}");
     assert!(e.to_string().contains("box too small"), "{e}");
+    // A box so narrow against the points' spread in z that the image cloud would need images more
+    // periods away than an image can name (`MAX_OFFSET`): an error naming the box, not a panic.
+    let tall: Vec<Vec3> = (0..6)
+        .map(|i| {
+            [
+                0.013 * (i % 3) as f64,
+                0.017 * (i % 2) as f64,
+                4.0 * i as f64,
+            ]
+        })
+        .collect();
+    let narrow = PeriodicBox::new(0.05, 0.05);
+    let e = PeriodicDelaunay::build(&tall, narrow).expect_err("too narrow a box");
+    assert!(e.to_string().contains("periods away"), "{e}");
     // Validation reports a mismatch instead of panicking.
     let t = PeriodicDelaunay::build(&ok, b).unwrap();
     assert!(t.validate(&ok[..4]).is_err());
@@ -1120,15 +1132,21 @@ fn lattice_has_no_ties_with_the_sheared_closure() {
             let rv = [v[1], v[0], v[2], v[3]];
             let (c, r, err) = super::build::circumsphere(&f, rv);
             let gap = v.iter().any(|x| x.1[2] != v[0].1[2]);
-            let _ = g.for_each_near(&f, c, r + 2.0 * err + 1e-9, |im| {
-                if !v.contains(&im) && f.insphere([rv[0], rv[1], rv[2], rv[3], im]) == 0 {
-                    ties += 1;
-                    if gap {
-                        gap_ties += 1;
+            let _ = g.for_each_near(
+                &f,
+                c,
+                r + 2.0 * err + 1e-9,
+                |im| {
+                    if !v.contains(&im) && f.insphere([rv[0], rv[1], rv[2], rv[3], im]) == 0 {
+                        ties += 1;
+                        if gap {
+                            gap_ties += 1;
+                        }
                     }
-                }
-                Ok::<(), ()>(())
-            });
+                    Ok::<(), ()>(())
+                },
+                |_| (),
+            );
         }
         let _ = ijk;
         eprintln!(

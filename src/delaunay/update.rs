@@ -23,7 +23,7 @@
 //! half the gap, the triangulation is rebuilt with a new z period.
 
 use super::build::{edge_list, normalise, volume, volume_matches};
-use super::predicates::{Frame, Image};
+use super::predicates::{narrow_offset, Frame, Image};
 use super::{DelaunayError, Edge, Offset, Options, PeriodicDelaunay, FACE};
 use crate::geometry::Vec3;
 
@@ -44,6 +44,9 @@ pub enum RebuildReason {
     GapClosing,
     /// The flip repair found the complex inconsistent (a bug if it ever happens).
     FlipFailed,
+    /// An image offset, followed through the nodes' wraps, no longer fits a byte ([`Image`]): the
+    /// nodes wrapped around the box about a hundred times since the build.
+    FarOffset,
 }
 
 /// What `update` did.
@@ -165,16 +168,23 @@ impl PeriodicDelaunay {
             .zip(points)
             .map(|(old, new)| [0, 1].map(|k| ((old[k] - new[k]) / len[k]).round() as i32))
             .collect();
-        let rename = |(i, o): Image| -> Image {
+        let rename = |(i, o): Image| -> Option<Image> {
             let w = wraps[i as usize];
-            (i, [o[0] + w[0], o[1] + w[1], o[2]])
+            let o = o.map(i32::from);
+            Some((i, narrow_offset([o[0] + w[0], o[1] + w[1], o[2]])?))
         };
         // The renaming adds the same w_j to an image whichever frame names it, so the adjacency
         // shifts are unchanged.
-        let tets: Vec<[Image; 4]> = self.tets.iter().map(|v| v.map(rename)).collect();
+        let tets: Vec<[Image; 4]> = self
+            .tets
+            .iter()
+            .map(|v| Some([rename(v[0])?, rename(v[1])?, rename(v[2])?, rename(v[3])?]))
+            .collect::<Option<_>>()
+            .ok_or(RebuildReason::FarOffset)?;
         let f = self.frame(points.to_vec());
         let mut mesh = Mesh {
             corrupt: false,
+            far: std::cell::Cell::new(false),
             f: &f,
             ws: None,
             alive: vec![true; tets.len()],
@@ -279,14 +289,19 @@ impl PeriodicDelaunay {
                 *s = [0, 1, 2].map(|d| s[d] + at[d] - au[d]);
             }
         }
+        let mut far = false;
         for e in self.edges.iter_mut() {
             let (wi, wj) = (wraps[e.i as usize], wraps[e.j as usize]);
-            let s = [
-                e.shift[0] + wj[0] - wi[0],
-                e.shift[1] + wj[1] - wi[1],
-                e.shift[2],
-            ];
-            *e = Edge::between((e.i, [0, 0, 0]), (e.j, s));
+            let o = e.shift.map(i32::from);
+            match narrow_offset([o[0] + wj[0] - wi[0], o[1] + wj[1] - wi[1], o[2]]) {
+                Some(s) => *e = Edge::between((e.i, [0, 0, 0]), (e.j, s)),
+                None => far = true,
+            }
+        }
+        if far {
+            // (Not seen: the renamed tetrahedra's offsets fit, and an edge's shift is the difference
+            // of two of them.) Made from the tetrahedra instead.
+            self.edges = edge_list(&self.tets);
         }
         self.edges.sort_unstable();
         self.invalidate_neighbours();
@@ -304,6 +319,9 @@ pub(super) struct Mesh<'a> {
     pub(super) alive: Vec<bool>,
     pub(super) free: Vec<u32>,
     pub(super) corrupt: bool,
+    /// Set when an image renamed through `ws` did not fit an [`Image`] (its predicates were then not
+    /// those of the frame: the caller rolls the flips back).
+    pub(super) far: std::cell::Cell<bool>,
     /// Undo log (when `Some`): the first saved state of every pre-existing slot a flip writes, and
     /// the slot count before the first flip.
     pub(super) undo: Option<Undo>,
@@ -347,7 +365,14 @@ impl Mesh<'_> {
             None => im,
             Some(ws) => {
                 let s = ws[im.0 as usize];
-                (im.0, [im.1[0] - s[0], im.1[1] - s[1], im.1[2]])
+                let o = im.1.map(i32::from);
+                match narrow_offset([o[0] - s[0], o[1] - s[1], o[2]]) {
+                    Some(o) => (im.0, o),
+                    None => {
+                        self.far.set(true);
+                        im
+                    }
+                }
             }
         }
     }
@@ -495,7 +520,7 @@ impl Mesh<'_> {
                 let slot = slots[i];
                 self.tets[slot as usize] = cand[i];
                 self.alive[slot as usize] = true;
-                let mut a = [(u32::MAX, [0i32; 3]); 4];
+                let mut a = [(u32::MAX, [0i8; 3]); 4];
                 a[m] = outer[i].0;
                 a[k] = outer[i].1;
                 for (j, &p) in ms.iter().enumerate() {
@@ -571,7 +596,7 @@ impl Mesh<'_> {
             let other = ms[keep[1 - n]];
             let slot = slots[n];
             self.tets[slot as usize] = cand[i];
-            let mut a = [(u32::MAX, [0i32; 3]); 4];
+            let mut a = [(u32::MAX, [0i8; 3]); 4];
             a[m] = outer[n].0;
             a[k] = outer[n].1;
             a[m0] = outer[n].2;
@@ -663,7 +688,7 @@ impl Mesh<'_> {
         }
         // Every new adjacency first (nothing changes until all are found), then the writes.
         let slots = [t, u, v, w];
-        let mut adjs = [[(u32::MAX, [0i32; 3]); 4]; 4];
+        let mut adjs = [[(u32::MAX, [0i8; 3]); 4]; 4];
         let mut backs: Vec<(u32, Offset, [Image; 3], u32)> = Vec::with_capacity(8);
         for (i, x) in new.iter().enumerate() {
             for (j, entry) in adjs[i].iter_mut().enumerate() {

@@ -154,7 +154,7 @@ fn check_empty_spheres(f: &Frame, tets: &[[Image; 4]]) -> Result<(), String> {
             Err(format!(
                 "image {im:?} is inside the circumsphere of tetrahedron {t} {v:?}"
             ))
-        })?;
+        }, |o| format!("the circumsphere of tetrahedron {t} {v:?} reaches images at offset {o:?}, beyond what an image can hold"))?;
     }
     Ok(())
 }
