@@ -444,9 +444,46 @@ impl PeriodicDelaunay {
         let written_later =
             |t: usize, u: u32| sorted && u as usize > t && slots.binary_search(&u).is_ok();
         // Each face to compute: its five points (from the tetrahedron that owns it), where to write it.
+        // Computed `LANES` at a time whenever `JOBS` are waiting (the same values as one by one, and
+        // written in the same order as from one list of them all; that list was ~120 bytes per
+        // tetrahedron of a whole renewal, the peak of the steps' memory).
         type Job = ([Image; 5], (u32, u8), Option<(u32, u8)>);
-        let mut faces: Vec<Job> = Vec::with_capacity(2 * slots.len() + 4);
+        const LANES: usize = 2;
+        const JOBS: usize = 4096;
+        let write = |c: &mut Certificate, x: Option<(i32, f64)>, at: (u32, u8), back| {
+            let x = match x {
+                Some((-1, x)) => down(x),
+                _ => 0.0,
+            };
+            c.tol[at.0 as usize][at.1 as usize] = x;
+            if let Some((u, j)) = back {
+                c.tol[u as usize][j as usize] = x;
+            }
+        };
+        // The waiting jobs but the last odd one (all of them with `last`).
+        let compute = |c: &mut Certificate, faces: &mut Vec<Job>, last: bool| {
+            let even = faces.len() / LANES * LANES;
+            for ch in faces[..even].chunks_exact(LANES) {
+                let qs: [[Image; 5]; LANES] = std::array::from_fn(|l| ch[l].0);
+                let xs = frame.insphere_tolerances(&qs, top);
+                for (f, x) in ch.iter().zip(xs) {
+                    write(c, x, f.1, f.2);
+                }
+            }
+            if last {
+                for f in &faces[even..] {
+                    write(c, frame.insphere_tolerance(f.0, top), f.1, f.2);
+                }
+                faces.clear();
+            } else {
+                faces.drain(..even);
+            }
+        };
+        let mut faces: Vec<Job> = Vec::with_capacity((4 * slots.len()).min(JOBS) + 4);
         for &t in slots {
+            if faces.len() >= JOBS {
+                compute(c, &mut faces, false);
+            }
             let t = t as usize;
             let v = self.tets[t];
             // Robust's convention: orient3d(b, a, c, d) > 0 for a positively oriented tetrahedron.
@@ -503,51 +540,31 @@ impl PeriodicDelaunay {
                 }
             }
         }
-        // The faces' tolerances, `LANES` at a time (the same values as one by one).
-        const LANES: usize = 2;
-        let write = |c: &mut Certificate, x: Option<(i32, f64)>, at: (u32, u8), back| {
-            let x = match x {
-                Some((-1, x)) => down(x),
-                _ => 0.0,
-            };
-            c.tol[at.0 as usize][at.1 as usize] = x;
-            if let Some((u, j)) = back {
-                c.tol[u as usize][j as usize] = x;
-            }
-        };
-        let mut chunks = faces.chunks_exact(LANES);
-        for ch in &mut chunks {
-            let qs: [[Image; 5]; LANES] = std::array::from_fn(|l| ch[l].0);
-            let xs = frame.insphere_tolerances(&qs, top);
-            for (f, x) in ch.iter().zip(xs) {
-                write(c, x, f.1, f.2);
-            }
-        }
-        for f in chunks.remainder() {
-            write(c, frame.insphere_tolerance(f.0, top), f.1, f.2);
-        }
+        compute(c, &mut faces, true);
         c.reference = frame.base;
         // The slots and their neighbours, each once.
         let n_t = c.tmin.len();
-        let mut touched: Vec<usize> = slots
+        let with_neighbours = slots
             .iter()
             .flat_map(|&t| {
                 let t = t as usize;
                 self.adjacent[t].iter().map(|a| a.0 as usize).chain([t])
             })
-            .filter(|&u| u < n_t)
-            .collect();
-        if 4 * touched.len() > n_t {
+            .filter(|&u| u < n_t);
+        // Marked when they may be many (not listed first: for a whole renewal that list was 40
+        // bytes per tetrahedron), else listed, sorted and deduplicated: the same list either way.
+        let touched: Vec<usize> = if 20 * slots.len() > n_t {
             let mut mark = vec![false; n_t];
-            for &t in &touched {
+            for t in with_neighbours {
                 mark[t] = true;
             }
-            touched.clear();
-            touched.extend((0..n_t).filter(|&t| mark[t]));
+            (0..n_t).filter(|&t| mark[t]).collect()
         } else {
+            let mut touched: Vec<usize> = with_neighbours.collect();
             touched.sort_unstable();
             touched.dedup();
-        }
+            touched
+        };
         for &t in &touched {
             c.tmin[t] = self.tmin_of(c, t);
         }

@@ -1446,6 +1446,30 @@ fn rereferencing_some_nodes_equals_a_certificate_of_the_mixed_reference() {
     assert!(c == before);
 }
 
+/// A whole certificate computes its faces' tolerances a few thousand at a time (not from one list of
+/// all of them): on a triangulation with more faces than one batch, it equals the certificate made by
+/// recertifying the tetrahedra a few hundred at a time (each well within one batch).
+#[test]
+fn a_whole_certificate_equals_one_recertified_in_small_batches() {
+    let (lat, lb, _) = lattice(10, 12, 3, 1);
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let pts = jitter(&lat, lb, 0.05, &mut rng);
+    let t = PeriodicDelaunay::build(&pts, lb).unwrap();
+    let n_t = t.tetrahedra().len();
+    assert!(n_t > 3000, "{n_t} tetrahedra: more faces than one batch");
+    let whole = t.certificate(pts.clone());
+    let mut batched = whole.clone();
+    for x in batched.tol.iter_mut() {
+        *x = [0.0; 5];
+    }
+    let all: Vec<u32> = (0..n_t as u32).collect();
+    for batch in all.chunks(300) {
+        t.recertify(&mut batched, batch);
+    }
+    assert!(batched == whole, "the batched certificate differs");
+    assert!(whole.tol.iter().flatten().filter(|&&x| x > 0.0).count() > 4 * n_t);
+}
+
 /// A whole renewal that keeps lowered tolerances (`renew`) keeps only what the move of the reference
 /// leaves sound: a kept tolerance's box at the new reference lies inside the old one's (each point's
 /// move plus the new tolerance at most the old tolerance), and it holds at the adversarial corner
