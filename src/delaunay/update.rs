@@ -168,6 +168,8 @@ impl PeriodicDelaunay {
             .zip(points)
             .map(|(old, new)| [0, 1].map(|k| ((old[k] - new[k]) / len[k]).round() as i32))
             .collect();
+        // (Old and new points are both in the box, so each wrap is -1, 0 or 1: the renamed offsets
+        // and the adjacency shifts made from them stay far within a byte.)
         let rename = |(i, o): Image| -> Option<Image> {
             let w = wraps[i as usize];
             let o = o.map(i32::from);
