@@ -19,7 +19,7 @@
 
 use super::bowyer_watson::CloudTriangulation;
 use super::fxhash::FxHashMap;
-use super::predicates::{Frame, Image};
+use super::predicates::{narrow_offset, Frame, Image, OFFSET_BOUND};
 use super::update::{Mesh, Undo};
 use super::{Offset, PeriodicDelaunay, FACE};
 use crate::geometry::Vec3;
@@ -32,6 +32,15 @@ type BoundaryFace = (u32, usize, [Image; 4], (u32, Offset), Offset);
 #[inline]
 fn add(a: Offset, b: Offset) -> Offset {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+/// A shift across the cavity or the star (`su + st`), refused when beyond `OFFSET_BOUND` (so that the
+/// tetrahedra shifted by it keep their offsets within a byte; never seen: the shifts are a period or
+/// two).
+#[inline]
+fn add_checked(su: Offset, st: Offset) -> Result<Offset, Refused> {
+    let s = [0, 1, 2].map(|k| i32::from(su[k]) + i32::from(st[k]));
+    narrow_offset(s).ok_or(Refused("shifts beyond what an image can hold"))
 }
 
 #[inline]
@@ -130,7 +139,7 @@ impl PeriodicDelaunay {
         let (len, sh) = (f.len, f.shear);
         // The image of q nearest to a point (z first: a z period also shears x and y).
         let near = |c: [f64; 3]| -> Image {
-            // (Saturating casts: an offset beyond a byte is no point's nearest image.)
+            // (Saturating casts: an image beyond `OFFSET_BOUND` is no point's nearest, and is skipped.)
             let oz = ((c[2] - p[2]) / len[2]).round() as i8;
             let o = [0, 1].map(|k| ((c[k] - p[k] - oz as f64 * sh[k]) / len[k]).round() as i8);
             (m, [o[0], o[1], oz])
@@ -139,6 +148,9 @@ impl PeriodicDelaunay {
         let mut seed = None;
         for (t, v) in self.tets.iter().enumerate() {
             let q = near(f.coord(v[0]));
+            if q.1.iter().any(|&x| i32::from(x).abs() > OFFSET_BOUND) {
+                continue;
+            }
             if f.insphere_sos([v[1], v[0], v[2], v[3], q]) > 0 {
                 seed = Some((t as u32, q));
                 break;
@@ -162,7 +174,7 @@ impl PeriodicDelaunay {
             let st = shift[t as usize].unwrap_or([0; 3]);
             for k in 0..4 {
                 let (u, su) = self.adjacent[t as usize][k];
-                let s = add(su, st);
+                let s = add_checked(su, st)?;
                 match shift[u as usize] {
                     Some(x) if x == s => continue,
                     Some(_) => return Err(Refused("cavity meets two images of a tetrahedron")),
@@ -274,7 +286,7 @@ impl PeriodicDelaunay {
             }
             for k in 0..4 {
                 let (u, su) = self.adjacent[t as usize][k];
-                let s = add(su, st);
+                let s = add_checked(su, st)?;
                 if k == kv {
                     link.push((t, k, (u, s), [-su[0], -su[1], -su[2]]));
                     continue;
