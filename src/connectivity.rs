@@ -10,7 +10,7 @@
 //! of the wrapped triangulation becomes `(i, j, shift - s_j + s_i)`. Energies are then smooth functions of
 //! the stored positions for as long as the connectivity is kept.
 
-use crate::delaunay::predicates::{narrow_offset, Frame};
+use crate::delaunay::predicates::{moved_image, Frame};
 use crate::delaunay::{
     Certificate, DelaunayError, Image, Options, PeriodicDelaunay, Scan, UpdateOutcome, FACE,
 };
@@ -1364,13 +1364,12 @@ impl Connectivity {
     }
 
     /// The image `(v, o)` of the triangulation as an image of the stored positions; `None` when its
-    /// offset does not fit a byte (a node wrapped over a hundred times since the build: the check then
-    /// fails as on an inconsistent complex, and the triangulation is rebuilt).
+    /// offset does not fit a byte (the nodes wrapped about a hundred times since the build: the check
+    /// then fails as on an inconsistent complex, and the general update renames the triangulation).
     #[inline]
     fn stored(ws: &[Shift], im: Image) -> Option<Image> {
         let s = ws[im.0 as usize];
-        let o = im.1.map(i32::from);
-        Some((im.0, narrow_offset([o[0] - s[0], o[1] - s[1], o[2]])?))
+        moved_image(im, [-s[0], -s[1]])
     }
 
     /// The exact test of predicate `(t, k)` on `self.frame` (`k = 4`: the orientation of `t`, true when

@@ -67,6 +67,14 @@ pub(crate) fn narrow_offset(o: [i32; 3]) -> Option<[i8; 3]> {
     Some([fit(o[0])?, fit(o[1])?, fit(o[2])?])
 }
 
+/// `im` with `d` added to its x and y offsets (a renaming through wrap shifts), when the offsets stay
+/// within [`OFFSET_BOUND`].
+#[inline]
+pub(crate) fn moved_image(im: Image, d: [i32; 2]) -> Option<Image> {
+    let o = im.1.map(i32::from);
+    Some((im.0, narrow_offset([o[0] + d[0], o[1] + d[1], o[2]])?))
+}
+
 /// The coordinates the predicates read: base positions (nodes, then any auxiliary vertices) and the
 /// three periods.
 #[derive(Clone, Debug)]

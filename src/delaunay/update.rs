@@ -23,7 +23,7 @@
 //! half the gap, the triangulation is rebuilt with a new z period.
 
 use super::build::{edge_list, normalise, volume, volume_matches};
-use super::predicates::{narrow_offset, Frame, Image};
+use super::predicates::{moved_image, narrow_offset, Frame, Image};
 use super::{DelaunayError, Edge, Offset, Options, PeriodicDelaunay, FACE};
 use crate::geometry::Vec3;
 
@@ -170,11 +170,7 @@ impl PeriodicDelaunay {
             .collect();
         // (Old and new points are both in the box, so each wrap is -1, 0 or 1: the renamed offsets
         // and the adjacency shifts made from them stay far within a byte.)
-        let rename = |(i, o): Image| -> Option<Image> {
-            let w = wraps[i as usize];
-            let o = o.map(i32::from);
-            Some((i, narrow_offset([o[0] + w[0], o[1] + w[1], o[2]])?))
-        };
+        let rename = |im: Image| moved_image(im, wraps[im.0 as usize]);
         // The renaming adds the same w_j to an image whichever frame names it, so the adjacency
         // shifts are unchanged.
         let tets: Vec<[Image; 4]> = self
@@ -367,9 +363,8 @@ impl Mesh<'_> {
             None => im,
             Some(ws) => {
                 let s = ws[im.0 as usize];
-                let o = im.1.map(i32::from);
-                match narrow_offset([o[0] - s[0], o[1] - s[1], o[2]]) {
-                    Some(o) => (im.0, o),
+                match moved_image(im, [-s[0], -s[1]]) {
+                    Some(im) => im,
                     None => {
                         self.far.set(true);
                         im
