@@ -8,7 +8,7 @@
 //! with ghost ends acted on alone (`k_ghost`, `s = 1`, `p = 1`). What [`SpringPlan::new`] does once, and
 //! [`super::spring::spring_forces`] does on every call:
 //! - validates the parameters, the kinds and the edge indices;
-//! - splits the edges into the cell-cell edges (both ends act, `k p` stored per edge) and the edges with
+//! - splits the edges into the cell-cell edges (both ends act, a byte per edge naming its `k p`) and the edges with
 //!   a ghost end (only ghost ends act, a flag per end), each list in the edges' own order, so that the
 //!   evaluation loop never looks at a kind.
 //!
@@ -43,18 +43,20 @@ struct EdgeList {
     i: Vec<u32>,
     j: Vec<u32>,
     shift: Vec<Shift>,
-    /// The spring constant: `k p` (cell-cell) or `k_ghost`.
-    k: Vec<f64>,
-    /// Ghost list: bit 0 set when end `i` acts, bit 1 when end `j` acts. Empty for the cell-cell list.
-    act: Vec<u8>,
+    /// A byte per edge. Cell-cell list: 1 when both ends are of the same kind, else 0. Ghost list: bit 0
+    /// set when end `i` acts, bit 1 when end `j` acts.
+    flag: Vec<u8>,
+    /// The spring constant of an edge is `k[flag & 3]`: `[k p_diff, k p_same, 0, 0]` (cell-cell) or
+    /// `[0, k_ghost, k_ghost, k_ghost]` (a byte per edge instead of the constant itself: at 10^5
+    /// nodes 55 bytes per node less).
+    k: [f64; 4],
     /// Index in the original edge list (rest lengths, errors).
     orig: Vec<u32>,
 }
 
 impl EdgeList {
-    /// Room for `m` edges in all (with `act`, the ghost list's flags too): kept where there is, else
-    /// made with `m / 16` to spare.
-    fn make_room(&mut self, m: usize, act: bool) {
+    /// Room for `m` edges in all: kept where there is, else made with `m / 16` to spare.
+    fn make_room(&mut self, m: usize) {
         fn room<T>(v: &mut Vec<T>, m: usize) {
             if v.capacity() < m {
                 v.reserve_exact(m + m / 16 - v.len());
@@ -63,23 +65,26 @@ impl EdgeList {
         room(&mut self.i, m);
         room(&mut self.j, m);
         room(&mut self.shift, m);
-        room(&mut self.k, m);
+        room(&mut self.flag, m);
         room(&mut self.orig, m);
-        if act {
-            room(&mut self.act, m);
-        }
     }
 
     #[inline(always)]
-    fn push(&mut self, e: &PeriodicEdge, k: f64, orig: usize, act: bool) {
+    fn push(&mut self, e: &PeriodicEdge, flag: u8, orig: usize) {
         if self.i.len() == self.i.capacity() {
-            self.make_room(self.i.len() + 1, act);
+            self.make_room(self.i.len() + 1);
         }
         self.i.push(e.i);
         self.j.push(e.j);
         self.shift.push(e.shift);
-        self.k.push(k);
+        self.flag.push(flag);
         self.orig.push(orig as u32);
+    }
+
+    /// The spring constant of edge `e`.
+    #[inline(always)]
+    fn k_at(&self, e: usize) -> f64 {
+        self.k[(self.flag[e] & 3) as usize]
     }
 
     fn len(&self) -> usize {
@@ -161,9 +166,12 @@ impl SpringPlan {
         if self.cells.i.capacity() + self.ghosts.i.capacity() < edges.len() {
             let cell = |i: u32| kinds.get(i as usize).is_some_and(|k| k.is_cell());
             let cell_cell = edges.iter().filter(|e| cell(e.i) & cell(e.j)).count();
-            self.cells.make_room(cell_cell, false);
-            self.ghosts.make_room(edges.len() - cell_cell, true);
+            self.cells.make_room(cell_cell);
+            self.ghosts.make_room(edges.len() - cell_cell);
         }
+        // The products as the reference computes them per edge (`k * adhesion`), once.
+        self.cells.k = [params.k * params.p_diff, params.k * params.p_same, 0.0, 0.0];
+        self.ghosts.k = [0.0, params.k_ghost, params.k_ghost, params.k_ghost];
         let mut bad = None;
         for (e, edge) in edges.iter().enumerate() {
             let (i, j) = (edge.i as usize, edge.j as usize);
@@ -175,13 +183,10 @@ impl SpringPlan {
                 }
             };
             if ki.is_cell() && kj.is_cell() {
-                self.cells
-                    .push(edge, params.k * params.adhesion(ki, kj), e, false);
+                self.cells.push(edge, u8::from(ki == kj), e);
             } else {
-                self.ghosts.push(edge, params.k_ghost, e, true);
-                self.ghosts
-                    .act
-                    .push(u8::from(!ki.is_cell()) | (u8::from(!kj.is_cell()) << 1));
+                let act = u8::from(!ki.is_cell()) | (u8::from(!kj.is_cell()) << 1);
+                self.ghosts.push(edge, act, e);
             }
         }
         self.kinds = kinds;
@@ -203,8 +208,7 @@ impl SpringPlan {
             l.i.clear();
             l.j.clear();
             l.shift.clear();
-            l.k.clear();
-            l.act.clear();
+            l.flag.clear();
             l.orig.clear();
         }
     }
@@ -339,7 +343,7 @@ impl Accumulator {
             return;
         }
         let (act_i, act_j) = if GHOSTS {
-            let a = list.act[e];
+            let a = list.flag[e];
             (a & 1 != 0, a & 2 != 0)
         } else {
             self.energy += u;
@@ -404,7 +408,7 @@ fn evaluate<const GHOSTS: bool>(
             break;
         }
         let s: [f64; LANES] = std::array::from_fn(|q| rest_at::<GHOSTS>(rest, list, e + q));
-        let k: [f64; LANES] = std::array::from_fn(|q| list.k[e + q]);
+        let k: [f64; LANES] = std::array::from_fn(|q| list.k_at(e + q));
         let (mut len, mut f, mut u) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
         for q in 0..LANES {
             len[q] = l2[q].sqrt();
@@ -421,7 +425,7 @@ fn evaluate<const GHOSTS: bool>(
         let d = edge_vector(list, e, r, bx);
         let l2 = norm2(d);
         if measurable(l2) {
-            let (s, k) = (rest_at::<GHOSTS>(rest, list, e), list.k[e]);
+            let (s, k) = (rest_at::<GHOSTS>(rest, list, e), list.k_at(e));
             let len = l2.sqrt();
             let st = len - s;
             let (f, u) = (k * st / len, 0.5 * k * st * st);
@@ -569,14 +573,13 @@ mod tests {
     /// has held, not every edge in both lists; and remaking a plan of no more edges allocates nothing.
     #[test]
     fn a_plan_keeps_room_for_its_own_edges_only() {
-        fn room(l: &EdgeList) -> [usize; 6] {
+        fn room(l: &EdgeList) -> [usize; 5] {
             [
                 l.i.capacity(),
                 l.j.capacity(),
                 l.shift.capacity(),
-                l.k.capacity(),
+                l.flag.capacity(),
                 l.orig.capacity(),
-                l.act.capacity(),
             ]
         }
         let p = SpringParams::default();
@@ -586,17 +589,9 @@ mod tests {
         let mut plan = SpringPlan::new(&s.kinds, &s.edges, &p).unwrap();
         let (nc, ng) = plan.counts();
         assert!(nc > 0 && ng > 0 && nc + ng == s.edges.len());
-        for (l, m, act) in [(&plan.cells, nc, false), (&plan.ghosts, ng, true)] {
+        for (l, m) in [(&plan.cells, nc), (&plan.ghosts, ng)] {
             let r = room(l);
-            let want_act = if act { m } else { 0 };
-            assert!(
-                r[..5].iter().all(|&c| c >= m && c <= m + m / 16),
-                "{r:?} for {m}"
-            );
-            assert!(
-                r[5] >= want_act && r[5] <= want_act + want_act / 16,
-                "{r:?}"
-            );
+            assert!(r.iter().all(|&c| c >= m && c <= m + m / 16), "{r:?} for {m}");
         }
         // Fewer edges (a smaller lattice): the same buffers.
         let before = (room(&plan.cells), room(&plan.ghosts));
