@@ -10,6 +10,7 @@
 //! of the wrapped triangulation becomes `(i, j, shift - s_j + s_i)`. Energies are then smooth functions of
 //! the stored positions for as long as the connectivity is kept.
 
+use crate::delaunay::certificate::{unselected, MAX_SELECTABLE};
 use crate::delaunay::predicates::{moved_image, Frame};
 use crate::delaunay::{
     Certificate, DelaunayError, Image, Options, PeriodicDelaunay, Scan, UpdateOutcome, FACE,
@@ -40,7 +41,7 @@ pub struct Connectivity {
     /// (`None` until the first check; see `delaunay::certificate`).
     cert: Option<Certificate>,
     /// Scratch of the check: node displacements, their maxima per tetrahedron, the selected predicates.
-    scratch: (Vec<f64>, Vec<f64>, Vec<(u32, u8)>),
+    scratch: (Vec<f64>, Vec<f64>, Vec<u32>),
     /// Counters of the checks made (diagnostics and benchmarks).
     stats: CheckStats,
     /// The triangulation of the cells alone (parameter `cell_triangulation`), when on.
@@ -625,7 +626,7 @@ impl Connectivity {
             return None;
         }
         let items = std::mem::take(&mut self.scratch.2);
-        let found = self.test_each(items.iter().copied());
+        let found = self.test_each(items.iter().map(|&x| unselected(x)));
         self.scratch.2 = items;
         let (inverted, fails) = found?;
         // `from`, or a copy of the triangulation's own positions (borrowed from `self`, which the
@@ -1043,20 +1044,8 @@ impl Connectivity {
                     surface_sides_of(&self.tri, kinds, t as usize, &mut fresh);
                 }
                 fresh.sort_unstable_by(side_order);
-                let old = std::mem::take(&mut self.sides);
-                let (mut i, mut j) = (0, 0);
-                self.sides.reserve(old.len() + fresh.len());
-                while i < old.len() && j < fresh.len() {
-                    if side_order(&old[i], &fresh[j]).is_le() {
-                        self.sides.push(old[i]);
-                        i += 1;
-                    } else {
-                        self.sides.push(fresh[j]);
-                        j += 1;
-                    }
-                }
-                self.sides.extend_from_slice(&old[i..]);
-                self.sides.extend_from_slice(&fresh[j..]);
+                // In place (a new list was a transient of 25 bytes per node at 10^5 nodes).
+                crate::delaunay::merge_into_by(&mut self.sides, &fresh, side_order);
             }
             _ => {
                 self.sides.clear();
@@ -1064,11 +1053,13 @@ impl Connectivity {
                     surface_sides_of(&self.tri, kinds, t, &mut self.sides);
                 }
                 self.sides.sort_unstable_by(side_order);
+                // Patched in place from then on: room for these sides only (not the pushes' doubling).
+                self.sides.shrink_to_fit();
                 self.sides_kinds.clear();
                 self.sides_kinds.extend_from_slice(kinds);
             }
         }
-        self.tri_surface = surface_from_sides(&self.sides);
+        surface_from_sides(&self.sides, &mut self.tri_surface);
     }
 
     /// A new certificate at `reference` (positions in the triangulation's frame), and the renewal
@@ -1218,16 +1209,18 @@ impl Connectivity {
         // tetrahedra. Without a certificate, every predicate is (not listed: at 10^5 nodes the list
         // of all of them would be 24 bytes per tetrahedron, kept as the selection's capacity).
         let (check, tested) = match &self.cert {
-            Some(c) if c.tol.len() == n_tets => {
+            Some(c) if c.tol.len() == n_tets && n_tets <= MAX_SELECTABLE => {
                 let (delta, dm) = (&mut self.scratch.0, &mut self.scratch.1);
-                let (_, scan, looked) = c.select(&self.tri, current, delta, dm, &mut items);
+                let (_, scan, looked) = c
+                    .select(&self.tri, current, delta, dm, &mut items)
+                    .unwrap_or((0, Scan::Full, 0));
                 self.stats.looked_since_renewal += looked as u64;
                 match scan {
                     Scan::Nothing => self.stats.untouched += 1,
                     Scan::Local => self.stats.local += 1,
                     Scan::Full => {}
                 }
-                (self.test(items.iter().copied()), items.len())
+                (self.test(items.iter().map(|&x| unselected(x))), items.len())
             }
             _ => {
                 items.clear();
@@ -1309,14 +1302,20 @@ impl Connectivity {
                 // certified (it is watched).
                 let now: Vec<Vec3> = (0..pos.len()).map(current).collect();
                 let [last, before] = std::mem::take(&mut self.renewed_at);
-                let reference = if steadiness(&now, &last, &before) > STEADY {
-                    now.iter()
-                        .zip(&last)
-                        .map(|(a, b)| [0, 1, 2].map(|k| a[k] + 0.5 * (a[k] - b[k])))
-                        .collect()
+                let steady = steadiness(&now, &last, &before) > STEADY;
+                // The new reference in the buffer of the positions before last (not a list more in
+                // the renewal's transient, the steps' memory peak).
+                let mut reference = before;
+                reference.clear();
+                if steady {
+                    reference.extend(
+                        now.iter()
+                            .zip(&last)
+                            .map(|(a, b)| [0, 1, 2].map(|k| a[k] + 0.5 * (a[k] - b[k]))),
+                    );
                 } else {
-                    now.clone()
-                };
+                    reference.extend_from_slice(&now);
+                }
                 match self.cert.as_mut() {
                     // The certificate of these tetrahedra (the rent rule's case): renewed keeping
                     // what the move of the reference leaves sound.
@@ -1539,7 +1538,9 @@ pub fn epithelial_surface(tri: &PeriodicDelaunay, kinds: &[Kind]) -> Vec<Periodi
         surface_sides_of(tri, kinds, t, &mut sides);
     }
     sides.sort_unstable_by(side_order);
-    surface_from_sides(&sides)
+    let mut out = Vec::new();
+    surface_from_sides(&sides, &mut out);
+    out
 }
 
 /// One side of a triangle of `S^E`: its key (vertices sorted by (node, offset) after translating the
@@ -1557,9 +1558,9 @@ fn side_order(a: &SurfaceSide, b: &SurfaceSide) -> std::cmp::Ordering {
 
 /// `S^E` from its sides in [`side_order`]: each key once, with the smaller triangle (a triangle with
 /// stromal tetrahedra on both sides is found twice, once per orientation; keeping the smaller makes the
-/// choice independent of the order of the tetrahedra).
-fn surface_from_sides(sides: &[SurfaceSide]) -> Vec<PeriodicTriangle> {
-    let mut out: Vec<PeriodicTriangle> = Vec::new();
+/// choice independent of the order of the tetrahedra), into `out` (cleared; its room kept).
+fn surface_from_sides(sides: &[SurfaceSide], out: &mut Vec<PeriodicTriangle>) {
+    out.clear();
     let mut last: Option<&[Image; 3]> = None;
     for s in sides {
         if last != Some(&s.0) {
@@ -1567,7 +1568,6 @@ fn surface_from_sides(sides: &[SurfaceSide]) -> Vec<PeriodicTriangle> {
             last = Some(&s.0);
         }
     }
-    out
 }
 
 /// The sides of `S^E` among the four faces of tetrahedron `t` (see [`epithelial_surface`]), into `out`.

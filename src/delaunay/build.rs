@@ -729,10 +729,17 @@ pub(crate) fn edge_list(tets: &[[Image; 4]]) -> Vec<Edge> {
         }
     }
     let unpack = |k: u64, p: u32| (((k >> p) as u8) ^ 0x80) as i8;
-    let mut edges = Vec::with_capacity(keys.len() / 4);
+    // Sorted and counted first, so that the list has room for its edges only (it is patched in place
+    // from then on, and keeps its room).
+    let mut count = 0;
     for i in 0..n {
         let bucket = &mut keys[start[i] as usize..start[i + 1] as usize];
         bucket.sort_unstable();
+        count += bucket.len() - bucket.windows(2).filter(|w| w[0] == w[1]).count();
+    }
+    let mut edges = Vec::with_capacity(count);
+    for i in 0..n {
+        let bucket = &keys[start[i] as usize..start[i + 1] as usize];
         let mut last = u64::MAX;
         for &k in bucket.iter() {
             if k != last {

@@ -95,8 +95,9 @@ impl Certificate {
         Some((hot, slots))
     }
 
-    /// The predicates the current positions do not spare, into `out`: `(t, k)` with `k = 4` for the
-    /// orientation of `t`, each face once (from the smaller of its two tetrahedra; in no particular order,
+    /// The predicates the current positions do not spare, into `out`: `(t, k)` ([`selected`] packs
+    /// them in a word: 4 bytes each, not 8; at 10^5 nodes a transient's selection held up to 20 per
+    /// node) with `k = 4` for the orientation of `t`, each face once (from the smaller of its two tetrahedra; in no particular order,
     /// and on an inconsistent complex possibly more than once).
     /// A predicate is spared when every one of its points is within its tolerance of its reference: with
     /// `delta_i` node `i`'s displacement (max norm, plus a relative `1e-6` for the rounding of
@@ -105,6 +106,7 @@ impl Certificate {
     /// (`tol = 0`) are always tested. `delta` and `dm` are scratch. Returns how many nodes moved beyond
     /// the top skin, which tetrahedra were looked at, and how many (with repeats, for `Local`: the
     /// vertex slots of the nodes that moved).
+    /// `None`, and nothing selected, when the certificate has more than 2^29 tetrahedra.
     ///
     /// Only the tetrahedra whose maximum displacement reaches their `tmin` (the smallest tolerance of
     /// their orientation and of their faces, read from either side) are looked at: a face of two
@@ -115,8 +117,8 @@ impl Certificate {
         current: impl Fn(usize) -> Vec3,
         delta: &mut Vec<f64>,
         dm: &mut Vec<f64>,
-        out: &mut Vec<(u32, u8)>,
-    ) -> (usize, Scan, usize) {
+        out: &mut Vec<u32>,
+    ) -> Option<(usize, Scan, usize)> {
         self.select_scan(tri, current, delta, dm, out, true)
     }
 
@@ -128,10 +130,13 @@ impl Certificate {
         current: impl Fn(usize) -> Vec3,
         delta: &mut Vec<f64>,
         dm: &mut Vec<f64>,
-        out: &mut Vec<(u32, u8)>,
+        out: &mut Vec<u32>,
         local: bool,
-    ) -> (usize, Scan, usize) {
+    ) -> Option<(usize, Scan, usize)> {
         out.clear();
+        if self.tol.len() > MAX_SELECTABLE {
+            return None;
+        }
         delta.clear();
         let mut stale = 0;
         for (i, r) in self.reference.iter().enumerate() {
@@ -164,7 +169,7 @@ impl Certificate {
             // A changed tetrahedron (`fresh`) reaches its `tmin` only through a hot vertex (its
             // vertices' `nmin` are at most its `tmin`), so only when there is one is it looked at.
             if visits == 0 {
-                return (stale, Scan::Nothing, 0);
+                return Some((stale, Scan::Nothing, 0));
             }
             visits += self.fresh.len();
             if 2 * visits < n_t {
@@ -188,7 +193,7 @@ impl Certificate {
                         self.visit(tri, t, &dmax, out);
                     }
                 }
-                return (stale, Scan::Local, visits);
+                return Some((stale, Scan::Local, visits));
             }
         }
         dm.clear();
@@ -197,7 +202,7 @@ impl Certificate {
         for t in 0..n_t {
             self.visit(tri, t, &dmax, out);
         }
-        (stale, Scan::Full, n_t)
+        Some((stale, Scan::Full, n_t))
     }
 
     /// The selection of [`Certificate::select`] at tetrahedron `t`, `dmax(u)` the largest displacement
@@ -211,7 +216,7 @@ impl Certificate {
         tri: &PeriodicDelaunay,
         t: usize,
         dmax: &impl Fn(usize) -> f64,
-        out: &mut Vec<(u32, u8)>,
+        out: &mut Vec<u32>,
     ) {
         let n_t = self.tol.len();
         let hot = |t: usize, d: f64| d >= self.tmin[t] as f64;
@@ -225,13 +230,13 @@ impl Certificate {
             let u = u as usize;
             if u >= n_t {
                 // An inconsistent complex: the test reports it.
-                out.push((t as u32, k as u8));
+                out.push(selected(t as u32, k as u8));
                 continue;
             }
             let du = dmax(u);
             if u >= t {
                 if d.max(du) >= lk as f64 {
-                    out.push((t as u32, k as u8));
+                    out.push(selected(t as u32, k as u8));
                 }
             } else if !hot(u, du) {
                 // The face belongs to the smaller tetrahedron `u`, which is not looked at: tested
@@ -240,21 +245,78 @@ impl Certificate {
                 match (0..4).find(|&j| tri.adjacent[u][j] == back) {
                     Some(j) => {
                         if d.max(du) >= self.tol[u][j] as f64 {
-                            out.push((u as u32, j as u8));
+                            out.push(selected(u as u32, j as u8));
                         }
                     }
                     // An inconsistent complex: every face of `u` towards `t`.
                     None => out.extend(
                         (0..4)
                             .filter(|&j| tri.adjacent[u][j].0 as usize == t)
-                            .map(|j| (u as u32, j as u8)),
+                            .map(|j| selected(u as u32, j as u8)),
                     ),
                 }
             }
         }
         if d >= l[4] as f64 {
-            out.push((t as u32, 4));
+            out.push(selected(t as u32, 4));
         }
+    }
+}
+
+/// The most tetrahedra a selection can name (`t` and `k` of an item in one `u32`).
+pub(crate) const MAX_SELECTABLE: usize = 1 << 29;
+
+/// Predicate `k` (0-3 the faces, 4 the orientation) of tetrahedron `t < MAX_SELECTABLE`, as a
+/// selection lists it: `8 t + k`, so that the items sort as the pairs `(t, k)` do.
+#[inline]
+pub fn selected(t: u32, k: u8) -> u32 {
+    t << 3 | u32::from(k)
+}
+
+/// The pair `(t, k)` of a selected item.
+#[inline]
+pub fn unselected(x: u32) -> (u32, u8) {
+    (x >> 3, (x & 7) as u8)
+}
+
+/// The tetrahedra a recertification computes: the listed ones, or every one (not listed).
+#[derive(Clone, Copy)]
+enum Slots<'a> {
+    These(&'a [u32]),
+    All,
+}
+
+impl Slots<'_> {
+    /// How many, of `m` tetrahedra.
+    fn len(self, m: usize) -> usize {
+        match self {
+            Slots::These(s) => s.len(),
+            Slots::All => m,
+        }
+    }
+    /// The `q`-th.
+    #[inline]
+    fn at(self, q: usize) -> u32 {
+        match self {
+            Slots::These(s) => s[q],
+            Slots::All => q as u32,
+        }
+    }
+    /// Whether they are in increasing order.
+    fn sorted(self) -> bool {
+        match self {
+            Slots::These(s) => s.windows(2).all(|w| w[0] < w[1]),
+            Slots::All => true,
+        }
+    }
+    /// Whether `u` is one of them and comes after `t` (slots in increasing order: a face of `t` and
+    /// `u` is then written by `u`, whose value overwrites `t`'s).
+    fn later(self, t: usize, u: u32) -> bool {
+        u as usize > t
+            && match self {
+                Slots::These(s) => s.binary_search(&u).is_ok(),
+                Slots::All => true,
+            }
     }
 }
 
@@ -356,17 +418,20 @@ impl PeriodicDelaunay {
             .zip(&c.reference)
             .map(|(&a, &b)| displacement(a, b))
             .collect();
-        let dt: Vec<f64> = self.tets.iter().map(|v| vertex_max(&moved, v)).collect();
+        // Computed where needed rather than listed (a list was 8 bytes per tetrahedron of the renewal's
+        // transient, the steps' memory peak).
+        let dt = |t: usize| vertex_max(&moved, &self.tets[t]);
         let top = TOP_SKIN * self.spacing();
         let mut kept = vec![0u8; m];
         for t in 0..m {
+            let d_t = dt(t);
             for k in 0..5 {
                 let d = if k == 4 {
-                    dt[t]
+                    d_t
                 } else {
-                    match dt.get(self.adjacent[t][k].0 as usize) {
-                        Some(&du) => dt[t].max(du),
-                        None => f64::INFINITY,
+                    match self.adjacent[t][k].0 as usize {
+                        u if u < m => d_t.max(dt(u)),
+                        _ => f64::INFINITY,
                     }
                 };
                 let tol = c.tol[t][k] as f64;
@@ -379,8 +444,7 @@ impl PeriodicDelaunay {
         }
         c.reference = reference;
         c.top = top;
-        let all: Vec<u32> = (0..m as u32).collect();
-        self.recertify_tolerances_but(c, &all, Some(&kept));
+        self.recertify_tolerances_but(c, Slots::All, Some(&kept), false);
         self.index(c);
     }
 
@@ -388,7 +452,7 @@ impl PeriodicDelaunay {
     /// both sides of each face) at the certificate's reference; resizes the certificate to the current
     /// tetrahedra first.
     pub fn recertify(&self, c: &mut Certificate, slots: &[u32]) {
-        self.recertify_tolerances(c, slots);
+        self.recertify_tolerances_but(c, Slots::These(slots), None, false);
         self.index(c);
     }
 
@@ -397,7 +461,7 @@ impl PeriodicDelaunay {
     /// since they were last computed in full; see [`Certificate::fresh`]), instead of recomputed over
     /// every tetrahedron. A certificate so updated selects what a fully recomputed one does.
     pub fn recertify_changed(&self, c: &mut Certificate, slots: &[u32]) {
-        let touched = self.recertify_tolerances(c, slots);
+        let touched = self.recertify_tolerances_but(c, Slots::These(slots), None, true);
         let (n, n_t) = (c.reference.len(), self.tets.len());
         let indexed = c.inc_start.len() == n + 1 && c.nmin.len() == n;
         if !indexed || FRESH_SHARE * (c.fresh.len() + slots.len()) > n_t {
@@ -406,12 +470,12 @@ impl PeriodicDelaunay {
         }
         c.fresh.extend_from_slice(slots);
         for t in touched {
-            let m = c.tmin[t];
+            let m = c.tmin[t as usize];
             if m <= 0.0 {
-                c.zero.push(t as u32);
+                c.zero.push(t);
                 continue;
             }
-            for &(i, _) in &self.tets[t] {
+            for &(i, _) in &self.tets[t as usize] {
                 if let Some(x) = c.nmin.get_mut(i as usize) {
                     *x = x.min(m);
                 }
@@ -419,20 +483,18 @@ impl PeriodicDelaunay {
         }
     }
 
-    /// The tolerances of [`PeriodicDelaunay::recertify`]: of the tetrahedra `slots`, and `tmin` of them
-    /// and their neighbours (returned, each once).
-    fn recertify_tolerances(&self, c: &mut Certificate, slots: &[u32]) -> Vec<usize> {
-        self.recertify_tolerances_but(c, slots, None)
-    }
-
-    /// [`PeriodicDelaunay::recertify_tolerances`], but for the predicates `kept` marks (bit `k` of
-    /// `kept[t]`: predicate `k` of `t`, faces on both sides), whose tolerances are left as they are.
+    /// The tolerances of [`PeriodicDelaunay::recertify`]: of the tetrahedra `slots`, but for the
+    /// predicates `kept` marks (bit `k` of `kept[t]`: predicate `k` of `t`, faces on both sides), whose
+    /// tolerances are left as they are; and `tmin` of the slots and their neighbours, which are
+    /// returned (each once, in increasing order) with `list`.
     fn recertify_tolerances_but(
         &self,
         c: &mut Certificate,
-        slots: &[u32],
+        slots: Slots<'_>,
         kept: Option<&[u8]>,
-    ) -> Vec<usize> {
+        list: bool,
+    ) -> Vec<u32> {
+        let count = slots.len(self.tets.len());
         let is_kept = |t: usize, k: usize| kept.is_some_and(|m| m[t] & (1 << k) != 0);
         c.tol.resize(self.tets.len(), [0.0; 5]);
         c.tmin.resize(self.tets.len(), 0.0);
@@ -440,9 +502,8 @@ impl PeriodicDelaunay {
         let top = c.top;
         // A face between two slots is written by the later one (its value overwrites the earlier's):
         // with the slots in increasing order, the earlier one need not compute it.
-        let sorted = slots.windows(2).all(|w| w[0] < w[1]);
-        let written_later =
-            |t: usize, u: u32| sorted && u as usize > t && slots.binary_search(&u).is_ok();
+        let sorted = slots.sorted();
+        let written_later = |t: usize, u: u32| sorted && slots.later(t, u);
         // Each face to compute: its five points (from the tetrahedron that owns it), where to write it.
         // Computed `LANES` at a time whenever `JOBS` are waiting (the same values as one by one, and
         // written in the same order as from one list of them all; that list was ~120 bytes per
@@ -479,8 +540,8 @@ impl PeriodicDelaunay {
                 faces.drain(..even);
             }
         };
-        let mut faces: Vec<Job> = Vec::with_capacity((4 * slots.len()).min(JOBS) + 4);
-        for &t in slots {
+        let mut faces: Vec<Job> = Vec::with_capacity((4 * count).min(JOBS) + 4);
+        for t in (0..count).map(|q| slots.at(q)) {
             if faces.len() >= JOBS {
                 compute(c, &mut faces, false);
             }
@@ -544,31 +605,37 @@ impl PeriodicDelaunay {
         c.reference = frame.base;
         // The slots and their neighbours, each once.
         let n_t = c.tmin.len();
-        let with_neighbours = slots
-            .iter()
-            .flat_map(|&t| {
-                let t = t as usize;
+        let with_neighbours = (0..count)
+            .flat_map(|q| {
+                let t = slots.at(q) as usize;
                 self.adjacent[t].iter().map(|a| a.0 as usize).chain([t])
             })
             .filter(|&u| u < n_t);
         // Marked when they may be many (not listed first: for a whole renewal that list was 40
-        // bytes per tetrahedron), else listed, sorted and deduplicated: the same list either way.
-        let touched: Vec<usize> = if 20 * slots.len() > n_t {
+        // bytes per tetrahedron), else listed, sorted and deduplicated: the same tetrahedra either
+        // way, listed only when asked for (a whole renewal's list was 8 bytes per tetrahedron).
+        if 20 * count > n_t {
             let mut mark = vec![false; n_t];
             for t in with_neighbours {
                 mark[t] = true;
             }
-            (0..n_t).filter(|&t| mark[t]).collect()
+            let mut touched = Vec::new();
+            for t in (0..n_t).filter(|&t| mark[t]) {
+                c.tmin[t] = self.tmin_of(c, t);
+                if list {
+                    touched.push(t as u32);
+                }
+            }
+            touched
         } else {
-            let mut touched: Vec<usize> = with_neighbours.collect();
+            let mut touched: Vec<u32> = with_neighbours.map(|t| t as u32).collect();
             touched.sort_unstable();
             touched.dedup();
+            for &t in &touched {
+                c.tmin[t as usize] = self.tmin_of(c, t as usize);
+            }
             touched
-        };
-        for &t in &touched {
-            c.tmin[t] = self.tmin_of(c, t);
         }
-        touched
     }
 
     /// Each node's smallest `tmin`, the tetrahedra of `tmin = 0`, and each node's tetrahedra (a

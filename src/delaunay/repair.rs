@@ -198,13 +198,9 @@ impl PeriodicDelaunay {
         }
         fresh.sort_unstable();
         fresh.dedup();
-        let kept: Vec<Edge> = self
-            .edges
-            .iter()
-            .copied()
-            .filter(|e| !dirty[e.i as usize] && !dirty[e.j as usize])
-            .collect();
-        self.edges = merge(kept, fresh);
+        self.edges
+            .retain(|e| !dirty[e.i as usize] && !dirty[e.j as usize]);
+        merge_into(&mut self.edges, &fresh);
         self.tets = mesh.tets;
         self.adjacent = mesh.adj;
         self.invalidate_neighbours();
@@ -216,7 +212,8 @@ impl PeriodicDelaunay {
     /// boundary faces. So an edge can appear only in a new tetrahedron, and an edge of an old one
     /// survives exactly when it is in a new one: if an unchanged tetrahedron keeps it, it lies on the
     /// region's boundary, so it is an edge of a boundary face, which is a face of a new tetrahedron.
-    /// Only those few edges are sorted; the list is patched in one pass.
+    /// Only those few edges are sorted; the list is patched in place (a new list was, at 10^5 nodes, 84
+    /// bytes per node more in every step's transient).
     fn patch_edges_after_flips(
         &mut self,
         mesh: &Mesh<'_>,
@@ -243,26 +240,23 @@ impl PeriodicDelaunay {
         gone.sort_unstable();
         gone.dedup();
         gone.retain(|e| new_edges.binary_search(e).is_err());
-        let mut out = Vec::with_capacity(self.edges.len() + new_edges.len());
+        // The old edges but those gone and those listed new (no edge is both), then the new ones
+        // merged in: the old edges, less the gone ones, with the new ones, sorted.
         let (mut g, mut a) = (0, 0);
-        for &e in &self.edges {
-            while a < new_edges.len() && new_edges[a] < e {
-                out.push(new_edges[a]);
+        self.edges.retain(|e| {
+            while a < new_edges.len() && new_edges[a] < *e {
                 a += 1;
             }
-            if a < new_edges.len() && new_edges[a] == e {
+            if a < new_edges.len() && new_edges[a] == *e {
                 a += 1;
+                return false;
             }
-            while g < gone.len() && gone[g] < e {
+            while g < gone.len() && gone[g] < *e {
                 g += 1;
             }
-            if g < gone.len() && gone[g] == e {
-                continue;
-            }
-            out.push(e);
-        }
-        out.extend_from_slice(&new_edges[a..]);
-        self.edges = out;
+            !(g < gone.len() && gone[g] == *e)
+        });
+        merge_into(&mut self.edges, &new_edges);
     }
 }
 
@@ -353,6 +347,40 @@ fn move_slot(mesh: &mut Mesh<'_>, from: u32, to: u32) {
 
 /// Merges two sorted lists into one sorted list (the edge lists of a repair, of the two
 /// triangulations of `cell_triangulation`).
+/// Merges the sorted `b` into the sorted `a`, in place (from the back; on equal entries `a`'s
+/// first, as [`merge`]); room is made, when there is not enough, with 1/64 of the length to spare.
+pub(crate) fn merge_into<T: Ord + Copy>(a: &mut Vec<T>, b: &[T]) {
+    merge_into_by(a, b, T::cmp)
+}
+
+/// [`merge_into`] in the order `order`.
+pub(crate) fn merge_into_by<T: Copy>(
+    a: &mut Vec<T>,
+    b: &[T],
+    order: impl Fn(&T, &T) -> std::cmp::Ordering,
+) {
+    if b.is_empty() {
+        return;
+    }
+    let n = a.len();
+    if a.capacity() < n + b.len() {
+        a.reserve_exact(b.len() + (n + b.len()) / 64);
+    }
+    // Placeholders for the merged tail, overwritten below.
+    a.extend_from_slice(b);
+    let (mut i, mut j, mut w) = (n, b.len(), n + b.len());
+    while j > 0 {
+        w -= 1;
+        if i > 0 && order(&a[i - 1], &b[j - 1]).is_gt() {
+            a[w] = a[i - 1];
+            i -= 1;
+        } else {
+            a[w] = b[j - 1];
+            j -= 1;
+        }
+    }
+}
+
 pub(crate) fn merge<T: Ord + Copy>(a: Vec<T>, b: Vec<T>) -> Vec<T> {
     let mut out = Vec::with_capacity(a.len() + b.len());
     let (mut i, mut j) = (0, 0);
@@ -368,4 +396,36 @@ pub(crate) fn merge<T: Ord + Copy>(a: Vec<T>, b: Vec<T>) -> Vec<T> {
     out.extend_from_slice(&a[i..]);
     out.extend_from_slice(&b[j..]);
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{merge, merge_into};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The in-place merge gives the merged list `merge` makes, room or not, ties and empty lists
+    /// included.
+    #[test]
+    fn merging_in_place_equals_merging_into_a_new_list() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for case in 0..200 {
+            let sorted = |rng: &mut ChaCha8Rng, n: usize| {
+                let mut v: Vec<(u32, i8)> = (0..n)
+                    .map(|_| (rng.gen_range(0..40), rng.gen_range(-1..=1)))
+                    .collect();
+                v.sort_unstable();
+                v
+            };
+            let (na, nb) = (rng.gen_range(0..30), rng.gen_range(0..30));
+            let (a, b) = (sorted(&mut rng, na), sorted(&mut rng, nb));
+            let want = merge(a.clone(), b.clone());
+            let mut got = a.clone();
+            if case % 2 == 0 {
+                got.reserve_exact(b.len());
+            }
+            merge_into(&mut got, &b);
+            assert_eq!(got, want, "{a:?} + {b:?}");
+        }
+    }
 }

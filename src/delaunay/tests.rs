@@ -1770,8 +1770,10 @@ fn certificate_shortcuts_select_what_the_full_scan_selects() {
                     *x += rng.random_range(-scale..scale);
                 }
             }
-            let (s1, scan, _) = c.select(&t, |i| cur[i], &mut d, &mut dm, &mut a);
-            let (s2, full, _) = c.select_scan(&t, |i| cur[i], &mut d, &mut dm, &mut z, false);
+            let (s1, scan, _) = c.select(&t, |i| cur[i], &mut d, &mut dm, &mut a).unwrap();
+            let (s2, full, _) = c
+                .select_scan(&t, |i| cur[i], &mut d, &mut dm, &mut z, false)
+                .unwrap();
             assert_eq!(full, Scan::Full);
             seen[scan as usize] += 1;
             a.sort_unstable();
@@ -1868,7 +1870,9 @@ fn a_repaired_certificate_updated_in_place_selects_what_a_recomputed_one_does() 
                     m * rng.random_range(0.9..1.6) * if rng.random_bool(0.5) { 1.0 } else { -1.0 };
             }
         }
-        let (_, scan, _) = updated.select(&t, |i| cur[i], &mut d, &mut dm, &mut a);
+        let (_, scan, _) = updated
+            .select(&t, |i| cur[i], &mut d, &mut dm, &mut a)
+            .unwrap();
         recomputed.select(&t, |i| cur[i], &mut d, &mut dm, &mut z);
         updated.select_scan(&t, |i| cur[i], &mut d, &mut dm, &mut w, false);
         local += (scan == Scan::Local) as usize;

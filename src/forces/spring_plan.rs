@@ -591,7 +591,10 @@ mod tests {
         assert!(nc > 0 && ng > 0 && nc + ng == s.edges.len());
         for (l, m) in [(&plan.cells, nc), (&plan.ghosts, ng)] {
             let r = room(l);
-            assert!(r.iter().all(|&c| c >= m && c <= m + m / 16), "{r:?} for {m}");
+            assert!(
+                r.iter().all(|&c| c >= m && c <= m + m / 16),
+                "{r:?} for {m}"
+            );
         }
         // Fewer edges (a smaller lattice): the same buffers.
         let before = (room(&plan.cells), room(&plan.ghosts));
