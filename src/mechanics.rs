@@ -228,7 +228,7 @@ pub fn model_forces(
         RestLengths::Uniform(p.rest_length)
     };
     let spring = plan
-        .forces(t.positions(), &bx, rest, out)
+        .forces(t.positions(), &bx, conn.edges(), rest, out)
         .map_err(force_error)?;
     let bending = if bending_on(t, conn) {
         bending_forces(

@@ -161,7 +161,13 @@ fn bench_forces(s: LatticeSize, b: &Budget) -> Result<(), String> {
     });
     let (ts, rs) = median_time(b.target, || {
         f.iter_mut().for_each(|x| *x = [0.0; 3]);
-        match plan.forces(pos, &bx, RestLengths::Uniform(p.rest_length), &mut f) {
+        match plan.forces(
+            pos,
+            &bx,
+            &edges,
+            RestLengths::Uniform(p.rest_length),
+            &mut f,
+        ) {
             Ok(e) => sink += e,
             Err(e) => err = Some(e.to_string()),
         }

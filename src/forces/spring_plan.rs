@@ -8,9 +8,13 @@
 //! with ghost ends acted on alone (`k_ghost`, `s = 1`, `p = 1`). What [`SpringPlan::new`] does once, and
 //! [`super::spring::spring_forces`] does on every call:
 //! - validates the parameters, the kinds and the edge indices;
-//! - splits the edges into the cell-cell edges (both ends act, a byte per edge naming its `k p`) and the edges with
-//!   a ghost end (only ghost ends act, a flag per end), each list in the edges' own order, so that the
-//!   evaluation loop never looks at a kind.
+//! - splits the edges into the cell-cell edges (both ends act, a byte per edge naming its `k p`) and the
+//!   edges with a ghost end (only ghost ends act, a flag per end), each list in the edges' own order, so
+//!   that the evaluation loop never looks at a kind. A list holds each edge's index in the edge list, not
+//!   a copy of its nodes and shift: an evaluation reads them from the list the plan was made from,
+//!   passed again (at 10^5 nodes the copies were 106 bytes per node; measured here, the evaluation of
+//!   `[12,14,3,1]` 61 -> 65-66 us and a remake 47 -> 26 us; at 10^5 nodes 77-79 -> 84 and 60 -> 34-35
+//!   ns per node, and a moving tissue's plan is remade whenever its edges change).
 //!
 //! An evaluation is then the reference's loop with nothing left to decide, four edges measured at a time.
 //! (Tried and measured slower on the benchmark machine, an AMD EPYC of 2017: a structure-of-arrays pass in
@@ -26,7 +30,7 @@
 
 use super::spring::SpringParams;
 use super::{check_len, ForceError, KindCode, NodeKind};
-use crate::geometry::{PeriodicBox, PeriodicEdge, Shift, Vec3};
+use crate::geometry::{PeriodicBox, PeriodicEdge, Vec3};
 
 /// The rest lengths `s` of an evaluation.
 #[derive(Clone, Copy, Debug)]
@@ -40,9 +44,6 @@ pub enum RestLengths<'a> {
 /// One list of edges in structure-of-arrays form, in the order of the original list.
 #[derive(Clone, Debug, Default)]
 struct EdgeList {
-    i: Vec<u32>,
-    j: Vec<u32>,
-    shift: Vec<Shift>,
     /// A byte per edge. Cell-cell list: 1 when both ends are of the same kind, else 0. Ghost list: bit 0
     /// set when end `i` acts, bit 1 when end `j` acts.
     flag: Vec<u8>,
@@ -50,7 +51,8 @@ struct EdgeList {
     /// `[0, k_ghost, k_ghost, k_ghost]` (a byte per edge instead of the constant itself: at 10^5
     /// nodes 55 bytes per node less).
     k: [f64; 4],
-    /// Index in the original edge list (rest lengths, errors).
+    /// Index in the original edge list: its nodes and shift are read there (not copied: at 10^5
+    /// nodes the copies were 106 bytes per node), and its rest length.
     orig: Vec<u32>,
 }
 
@@ -62,21 +64,15 @@ impl EdgeList {
                 v.reserve_exact(m + m / 16 - v.len());
             }
         }
-        room(&mut self.i, m);
-        room(&mut self.j, m);
-        room(&mut self.shift, m);
         room(&mut self.flag, m);
         room(&mut self.orig, m);
     }
 
     #[inline(always)]
-    fn push(&mut self, e: &PeriodicEdge, flag: u8, orig: usize) {
-        if self.i.len() == self.i.capacity() {
-            self.make_room(self.i.len() + 1);
+    fn push(&mut self, flag: u8, orig: usize) {
+        if self.orig.len() == self.orig.capacity() {
+            self.make_room(self.orig.len() + 1);
         }
-        self.i.push(e.i);
-        self.j.push(e.j);
-        self.shift.push(e.shift);
         self.flag.push(flag);
         self.orig.push(orig as u32);
     }
@@ -88,7 +84,7 @@ impl EdgeList {
     }
 
     fn len(&self) -> usize {
-        self.i.len()
+        self.orig.len()
     }
 }
 
@@ -163,7 +159,7 @@ impl SpringPlan {
         // less room than there are edges (the first plan), each list's edges are counted and room made
         // for them with 1/16 to spare; a list that runs out later grows by 1/16 (`EdgeList::push`).
         // Room for every edge in both lists was, at 10^5 nodes, 180 of the plan's 356 bytes per node.
-        if self.cells.i.capacity() + self.ghosts.i.capacity() < edges.len() {
+        if self.cells.orig.capacity() + self.ghosts.orig.capacity() < edges.len() {
             let cell = |i: u32| kinds.get(i as usize).is_some_and(|k| k.is_cell());
             let cell_cell = edges.iter().filter(|e| cell(e.i) & cell(e.j)).count();
             self.cells.make_room(cell_cell);
@@ -183,10 +179,10 @@ impl SpringPlan {
                 }
             };
             if ki.is_cell() && kj.is_cell() {
-                self.cells.push(edge, u8::from(ki == kj), e);
+                self.cells.push(u8::from(ki == kj), e);
             } else {
                 let act = u8::from(!ki.is_cell()) | (u8::from(!kj.is_cell()) << 1);
-                self.ghosts.push(edge, act, e);
+                self.ghosts.push(act, e);
             }
         }
         self.kinds = kinds;
@@ -205,9 +201,6 @@ impl SpringPlan {
         self.n = 0;
         self.edges = 0;
         for l in [&mut self.cells, &mut self.ghosts] {
-            l.i.clear();
-            l.j.clear();
-            l.shift.clear();
             l.flag.clear();
             l.orig.clear();
         }
@@ -233,8 +226,14 @@ impl SpringPlan {
         (self.cells.len(), self.ghosts.len())
     }
 
-    fn check(&self, r: &[Vec3], rest: RestLengths) -> Result<(), ForceError> {
+    fn check(
+        &self,
+        r: &[Vec3],
+        edges: &[PeriodicEdge],
+        rest: RestLengths,
+    ) -> Result<(), ForceError> {
         check_len("positions", r.len(), self.n)?;
+        check_len("edges", edges.len(), self.edges)?;
         if let RestLengths::PerEdge(s) = rest {
             check_len("rest", s.len(), self.edges)?;
         }
@@ -242,36 +241,48 @@ impl SpringPlan {
     }
 
     /// Adds the spring forces into `forces` and returns `U_s`: exactly
-    /// [`super::spring::spring_forces`] on the plan's kinds, edges and parameters. No allocation.
+    /// [`super::spring::spring_forces`] on the plan's kinds, `edges` and parameters. `edges` must be the
+    /// list the plan was made from (the plan keeps each edge's index, not its nodes and shift); with
+    /// another list of the same length the forces are those of its edges taken as of the kinds of the
+    /// original's (an edge naming a node beyond the positions is an error). No allocation.
     pub fn forces(
         &self,
         r: &[Vec3],
         bx: &PeriodicBox,
+        edges: &[PeriodicEdge],
         rest: RestLengths,
         forces: &mut [Vec3],
     ) -> Result<f64, ForceError> {
-        self.check(r, rest)?;
+        self.check(r, edges, rest)?;
         check_len("forces", forces.len(), self.n)?;
         let cutoff = self.params.cutoff;
-        let energy = evaluate::<false>(&self.cells, r, bx, rest, cutoff, forces);
-        let ghosts = evaluate::<true>(&self.ghosts, r, bx, rest, cutoff, forces);
+        let energy = evaluate::<false>(&self.cells, edges, r, bx, rest, cutoff, forces);
+        let ghosts = evaluate::<true>(&self.ghosts, edges, r, bx, rest, cutoff, forces);
         match (energy, ghosts) {
             (Some(u), Some(_)) => Ok(u),
             // The reference reports the first offending edge in the original order, which may lie in
             // the other list: find it (errors only).
-            _ => Err(self.first_error(r, bx)),
+            _ => Err(self.first_error(edges, r, bx)),
         }
     }
 
-    /// The error of the first edge, in the original order, whose length is zero or not finite.
-    fn first_error(&self, r: &[Vec3], bx: &PeriodicBox) -> ForceError {
+    /// The error of the first edge, in the original order, whose length is zero or not finite (or
+    /// that names a node beyond the positions).
+    fn first_error(&self, edges: &[PeriodicEdge], r: &[Vec3], bx: &PeriodicBox) -> ForceError {
         let mut first: Option<(u32, ForceError)> = None;
         for list in [&self.cells, &self.ghosts] {
             for e in 0..list.len() {
-                let d = edge_vector(list, e, r, bx);
-                let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
                 let edge = list.orig[e] as usize;
-                let err = if !len.is_finite() {
+                let ed = edges[edge];
+                let beyond = [ed.i, ed.j].into_iter().find(|&x| x as usize >= r.len());
+                let d = edge_vector(&ed, r, bx);
+                let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                let err = if let Some(node) = beyond {
+                    ForceError::NodeOutOfRange {
+                        item: edge,
+                        node: node as usize,
+                    }
+                } else if !len.is_finite() {
                     ForceError::NonFiniteEdge { edge }
                 } else if len == 0.0 {
                     ForceError::ZeroLengthEdge { edge }
@@ -289,10 +300,15 @@ impl SpringPlan {
     }
 }
 
-/// `r_in = image(r_j, shift) - r_i` of edge `e` of `list`, as [`PeriodicBox::image`] and `sub` compute it.
+/// `r_in = image(r_j, shift) - r_i` of edge `ed`, as [`PeriodicBox::image`] and `sub` compute it; not
+/// a number when a node is beyond the positions (the edge is then an error).
 #[inline(always)]
-fn edge_vector(list: &EdgeList, e: usize, r: &[Vec3], bx: &PeriodicBox) -> Vec3 {
-    let (ri, rj, sh) = (r[list.i[e] as usize], r[list.j[e] as usize], list.shift[e]);
+fn edge_vector(ed: &PeriodicEdge, r: &[Vec3], bx: &PeriodicBox) -> Vec3 {
+    let (i, j) = (ed.i as usize, ed.j as usize);
+    if i >= r.len() || j >= r.len() {
+        return [f64::NAN; 3];
+    }
+    let (ri, rj, sh) = (r[i], r[j], ed.shift);
     [
         (rj[0] + sh[0] as f64 * bx.lx) - ri[0],
         (rj[1] + sh[1] as f64 * bx.ly) - ri[1],
@@ -331,6 +347,7 @@ impl Accumulator {
         &mut self,
         list: &EdgeList,
         e: usize,
+        ed: &PeriodicEdge,
         d: Vec3,
         len: f64,
         f: f64,
@@ -338,7 +355,7 @@ impl Accumulator {
         cutoff: f64,
         forces: &mut [Vec3],
     ) {
-        let i = list.i[e] as usize;
+        let i = ed.i as usize;
         if len >= cutoff {
             return;
         }
@@ -357,7 +374,7 @@ impl Accumulator {
             fi[2] += fd[2];
         }
         if act_j {
-            let j = list.j[e] as usize;
+            let j = ed.j as usize;
             let fj = &mut forces[j];
             fj[0] -= fd[0];
             fj[1] -= fd[1];
@@ -385,6 +402,7 @@ fn rest_at<const GHOSTS: bool>(rest: RestLengths, list: &EdgeList, e: usize) -> 
 #[inline(always)]
 fn evaluate<const GHOSTS: bool>(
     list: &EdgeList,
+    edges: &[PeriodicEdge],
     r: &[Vec3],
     bx: &PeriodicBox,
     rest: RestLengths,
@@ -396,7 +414,8 @@ fn evaluate<const GHOSTS: bool>(
     let mut e = 0;
     let mut ok = true;
     while e + LANES <= m {
-        let d: [Vec3; LANES] = std::array::from_fn(|q| edge_vector(list, e + q, r, bx));
+        let ed: [PeriodicEdge; LANES] = std::array::from_fn(|q| edges[list.orig[e + q] as usize]);
+        let d: [Vec3; LANES] = std::array::from_fn(|q| edge_vector(&ed[q], r, bx));
         let mut l2 = [0.0; LANES];
         let mut good = true;
         for q in 0..LANES {
@@ -417,19 +436,30 @@ fn evaluate<const GHOSTS: bool>(
             u[q] = 0.5 * k[q] * st * st;
         }
         for q in 0..LANES {
-            a.add::<GHOSTS>(list, e + q, d[q], len[q], f[q], u[q], cutoff, forces);
+            a.add::<GHOSTS>(
+                list,
+                e + q,
+                &ed[q],
+                d[q],
+                len[q],
+                f[q],
+                u[q],
+                cutoff,
+                forces,
+            );
         }
         e += LANES;
     }
     while ok && e < m {
-        let d = edge_vector(list, e, r, bx);
+        let ed = edges[list.orig[e] as usize];
+        let d = edge_vector(&ed, r, bx);
         let l2 = norm2(d);
         if measurable(l2) {
             let (s, k) = (rest_at::<GHOSTS>(rest, list, e), list.k_at(e));
             let len = l2.sqrt();
             let st = len - s;
             let (f, u) = (k * st / len, 0.5 * k * st * st);
-            a.add::<GHOSTS>(list, e, d, len, f, u, cutoff, forces);
+            a.add::<GHOSTS>(list, e, &ed, d, len, f, u, cutoff, forces);
             e += 1;
         } else {
             ok = false;
@@ -466,7 +496,7 @@ mod tests {
         let plan = SpringPlan::new(&s.kinds, &s.edges, p).unwrap();
         let mut got = start.to_vec();
         let u = plan
-            .forces(&s.r, &s.bx, RestLengths::PerEdge(rest), &mut got)
+            .forces(&s.r, &s.bx, &s.edges, RestLengths::PerEdge(rest), &mut got)
             .unwrap();
         assert_eq!(u.to_bits(), u_want.to_bits());
         assert_eq!(bits(&got), bits(&want));
@@ -474,7 +504,7 @@ mod tests {
             if rest.iter().all(|&x| x == s0) {
                 let mut uni = start.to_vec();
                 let u = plan
-                    .forces(&s.r, &s.bx, RestLengths::Uniform(s0), &mut uni)
+                    .forces(&s.r, &s.bx, &s.edges, RestLengths::Uniform(s0), &mut uni)
                     .unwrap();
                 assert_eq!(u.to_bits(), u_want.to_bits());
                 assert_eq!(bits(&uni), bits(&want));
@@ -538,10 +568,10 @@ mod tests {
             let rest: Vec<f64> = s.edges.iter().map(|_| rng.random_range(0.5..1.1)).collect();
             let (mut a, mut b) = (vec![[0.0; 3]; s.r.len()], vec![[0.0; 3]; s.r.len()]);
             let ua = plan
-                .forces(&s.r, &s.bx, RestLengths::PerEdge(&rest), &mut a)
+                .forces(&s.r, &s.bx, &s.edges, RestLengths::PerEdge(&rest), &mut a)
                 .unwrap();
             let ub = fresh
-                .forces(&s.r, &s.bx, RestLengths::PerEdge(&rest), &mut b)
+                .forces(&s.r, &s.bx, &s.edges, RestLengths::PerEdge(&rest), &mut b)
                 .unwrap();
             assert_eq!(
                 (ua.to_bits(), bits(&a)),
@@ -573,14 +603,8 @@ mod tests {
     /// has held, not every edge in both lists; and remaking a plan of no more edges allocates nothing.
     #[test]
     fn a_plan_keeps_room_for_its_own_edges_only() {
-        fn room(l: &EdgeList) -> [usize; 5] {
-            [
-                l.i.capacity(),
-                l.j.capacity(),
-                l.shift.capacity(),
-                l.flag.capacity(),
-                l.orig.capacity(),
-            ]
+        fn room(l: &EdgeList) -> [usize; 2] {
+            [l.flag.capacity(), l.orig.capacity()]
         }
         let p = SpringParams::default();
         let mut rng = ChaCha8Rng::seed_from_u64(5);
@@ -661,7 +685,7 @@ mod tests {
             assert!(want.is_err());
             let plan = SpringPlan::new(&kinds, &edges, &p).unwrap();
             let mut g = vec![[0.0; 3]; 4];
-            let got = plan.forces(&r, &bx, RestLengths::Uniform(1.0), &mut g);
+            let got = plan.forces(&r, &bx, &edges, RestLengths::Uniform(1.0), &mut g);
             assert_eq!(got, want, "{edges:?}");
             assert!(g.iter().flatten().all(|x| !x.is_nan()));
         }
@@ -684,12 +708,41 @@ mod tests {
         );
         assert!(SpringPlan::new(&[2u8], &[], &SpringParams { k: -1.0, ..p }).is_err());
         assert!(matches!(
-            plan.forces(&s.r, &s.bx, RestLengths::PerEdge(&[1.0]), &mut f),
+            plan.forces(&s.r, &s.bx, &s.edges, RestLengths::PerEdge(&[1.0]), &mut f),
             Err(ForceError::LengthMismatch { what: "rest", .. })
         ));
         assert!(matches!(
-            plan.forces(&s.r[1..], &s.bx, RestLengths::Uniform(1.0), &mut f),
+            plan.forces(
+                &s.r[1..],
+                &s.bx,
+                &s.edges,
+                RestLengths::Uniform(1.0),
+                &mut f
+            ),
             Err(ForceError::LengthMismatch { .. })
         ));
+        // The plan reads its edges' nodes from the list given: one of another length is refused,
+        // one naming a node beyond the positions is an error (not a panic), the forces untouched
+        // but for a partial sum.
+        assert!(matches!(
+            plan.forces(
+                &s.r,
+                &s.bx,
+                &s.edges[1..],
+                RestLengths::Uniform(1.0),
+                &mut f
+            ),
+            Err(ForceError::LengthMismatch { what: "edges", .. })
+        ));
+        let mut beyond = s.edges.clone();
+        let last = beyond.len() - 1;
+        beyond[last].j = s.r.len() as u32 + 7;
+        assert_eq!(
+            plan.forces(&s.r, &s.bx, &beyond, RestLengths::Uniform(1.0), &mut f),
+            Err(ForceError::NodeOutOfRange {
+                item: last,
+                node: s.r.len() + 7
+            })
+        );
     }
 }
