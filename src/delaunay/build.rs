@@ -301,18 +301,21 @@ fn cloud_round(
             + 1.0);
     let mut need = [0.0f64; 3];
     let mut grow = false;
-    // The circumspheres of the tetrahedra whose circumcentre may lie in the fundamental cell, and the
-    // largest error bound among them.
-    let mut cand: Vec<(u32, [f64; 3], f64, f64)> = Vec::with_capacity(tri.verts.len());
+    // The tetrahedra whose circumcentre may lie in the fundamental cell, and the largest error bound of
+    // their circumspheres. Only their indices are kept (the circumspheres are computed again below, the
+    // same values): a list of the spheres, with room for every cloud tetrahedron, was ~490 bytes per
+    // node at 10^5 nodes, the construction's memory peak.
+    let circumsphere_of =
+        |t: usize| circumsphere(&fr, tri.verts[t].map(|x| tri.points[x as usize]));
+    let mut cand: Vec<u32> = Vec::new();
     let mut max_err = 0.0f64;
     for t in 0..tri.verts.len() {
         if !tri.alive[t] {
             continue;
         }
-        let v = tri.verts[t].map(|x| tri.points[x as usize]);
-        let (cc, r, err) = circumsphere(&fr, v);
+        let (cc, _, err) = circumsphere_of(t);
         if (0..3).all(|k| cc[k] >= cell_lo[k] - err && cc[k] < cell_hi[k] + err) {
-            cand.push((t as u32, cc, r, err));
+            cand.push(t as u32);
             max_err = max_err.max(err);
         }
     }
@@ -326,7 +329,8 @@ fn cloud_round(
     // For each cloud tetrahedron that is a translate of an extracted one: (class, translation).
     let mut class = vec![(u32::MAX, [0i8; 3]); tri.verts.len()];
     let mut rep: Vec<(u32, Offset)> = Vec::with_capacity(cand.len());
-    for &(t, cc, r, err) in &cand {
+    for &t in &cand {
+        let (cc, r, err) = circumsphere_of(t as usize);
         let v = tri.verts[t as usize].map(|x| tri.points[x as usize]);
         if v.iter().any(|x| x.0 as usize >= n) {
             grow = true;
