@@ -41,7 +41,7 @@ pub struct Connectivity {
     /// (`None` until the first check; see `delaunay::certificate`).
     cert: Option<Certificate>,
     /// Scratch of the check: node displacements, their maxima per tetrahedron, the selected predicates.
-    scratch: (Vec<f64>, Vec<f64>, Vec<u32>),
+    scratch: (Vec<f64>, Vec<f32>, Vec<u32>),
     /// Counters of the checks made (diagnostics and benchmarks).
     stats: CheckStats,
     /// The triangulation of the cells alone (parameter `cell_triangulation`), when on.

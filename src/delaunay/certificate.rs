@@ -103,7 +103,8 @@ impl Certificate {
     /// `delta_i` node `i`'s displacement (max norm, plus a relative `1e-6` for the rounding of
     /// `current`), the orientation of `t` is tested when `max_{i in t} delta_i >= tol`, a face when the
     /// same maximum over both of its tetrahedra is (a superset of its five points). Degenerate predicates
-    /// (`tol = 0`) are always tested. `delta` and `dm` are scratch. Returns how many nodes moved beyond
+    /// (`tol = 0`) are always tested; the displacements are compared rounded up to `f32`, as the
+    /// tolerances are stored (rounded down). `delta` and `dm` are scratch. Returns how many nodes moved beyond
     /// the top skin, which tetrahedra were looked at, and how many (with repeats, for `Local`: the
     /// vertex slots of the nodes that moved).
     /// `None`, and nothing selected, when the certificate has more than 2^29 tetrahedra.
@@ -116,7 +117,7 @@ impl Certificate {
         tri: &PeriodicDelaunay,
         current: impl Fn(usize) -> Vec3,
         delta: &mut Vec<f64>,
-        dm: &mut Vec<f64>,
+        dm: &mut Vec<f32>,
         out: &mut Vec<u32>,
     ) -> Option<(usize, Scan, usize)> {
         self.select_scan(tri, current, delta, dm, out, true)
@@ -129,7 +130,7 @@ impl Certificate {
         tri: &PeriodicDelaunay,
         current: impl Fn(usize) -> Vec3,
         delta: &mut Vec<f64>,
-        dm: &mut Vec<f64>,
+        dm: &mut Vec<f32>,
         out: &mut Vec<u32>,
         local: bool,
     ) -> Option<(usize, Scan, usize)> {
@@ -173,7 +174,7 @@ impl Certificate {
             }
             visits += self.fresh.len();
             if 2 * visits < n_t {
-                let dmax = |t: usize| vertex_max(delta, &tri.tets[t]);
+                let dmax = |t: usize| f64::from(up(vertex_max(delta, &tri.tets[t])));
                 let of_hot_nodes = delta
                     .iter()
                     .zip(&self.nmin)
@@ -197,8 +198,8 @@ impl Certificate {
             }
         }
         dm.clear();
-        dm.extend(tri.tets.iter().map(|v| vertex_max(delta, v)));
-        let dmax = |t: usize| dm[t];
+        dm.extend(tri.tets.iter().map(|v| up(vertex_max(delta, v))));
+        let dmax = |t: usize| f64::from(dm[t]);
         for t in 0..n_t {
             self.visit(tri, t, &dmax, out);
         }
@@ -343,6 +344,19 @@ fn vertex_max(delta: &[f64], v: &[Image; 4]) -> f64 {
         .max(delta[v[1].0 as usize])
         .max(delta[v[2].0 as usize])
         .max(delta[v[3].0 as usize])
+}
+
+/// A displacement stored as `f32`, rounded up (so that it reaches a tolerance whenever the exact one
+/// does; the selection compares it with the `f32` tolerances either way: the per-tetrahedron maxima of
+/// a full scan take 4 bytes each, not 8); infinite beyond `f32`'s range.
+#[inline]
+fn up(x: f64) -> f32 {
+    let f = x as f32;
+    if (f as f64) < x {
+        f32::from_bits(f.to_bits() + 1)
+    } else {
+        f
+    }
 }
 
 /// A tolerance stored as `f32`, rounded down.
