@@ -437,7 +437,7 @@ impl PeriodicDelaunay {
         let dt = |t: usize| vertex_max(&moved, &self.tets[t]);
         let top = TOP_SKIN * self.spacing();
         let mut kept = vec![0u8; m];
-        for t in 0..m {
+        for (t, kept_t) in kept.iter_mut().enumerate() {
             let d_t = dt(t);
             for k in 0..5 {
                 let d = if k == 4 {
@@ -452,7 +452,7 @@ impl PeriodicDelaunay {
                 if tol > 0.0 && d <= KEEP_SHARE * tol {
                     // `tol - d` rounded down: the difference's rounding is below 1e-15 of it.
                     c.tol[t][k] = down(((tol - d) * (1.0 - 1e-12)).min(top));
-                    kept[t] |= 1 << k;
+                    *kept_t |= 1 << k;
                 }
             }
         }

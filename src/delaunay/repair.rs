@@ -412,12 +412,12 @@ mod tests {
         for case in 0..200 {
             let sorted = |rng: &mut ChaCha8Rng, n: usize| {
                 let mut v: Vec<(u32, i8)> = (0..n)
-                    .map(|_| (rng.gen_range(0..40), rng.gen_range(-1..=1)))
+                    .map(|_| (rng.random_range(0..40), rng.random_range(-1..=1)))
                     .collect();
                 v.sort_unstable();
                 v
             };
-            let (na, nb) = (rng.gen_range(0..30), rng.gen_range(0..30));
+            let (na, nb) = (rng.random_range(0..30), rng.random_range(0..30));
             let (a, b) = (sorted(&mut rng, na), sorted(&mut rng, nb));
             let want = merge(a.clone(), b.clone());
             let mut got = a.clone();
