@@ -597,8 +597,8 @@ fn finish(
     complete_adjacency(&tets, &mut adj, paired)
         .map_err(|reason| DelaunayError::Failed { reason })?;
     // Output orientation: det[b-a, c-a, d-a] > 0, i.e. robust's orient3d < 0: swap two vertices.
-    let adjacent: Vec<[(u32, Offset); 4]> =
-        adj.into_iter().map(|a| [a[1], a[0], a[2], a[3]]).collect();
+    let adjacent =
+        super::adjacency::Adjacency::from_rows(adj.into_iter().map(|a| [a[1], a[0], a[2], a[3]]));
     let tets: Vec<[Image; 4]> = tets.into_iter().map(|v| [v[1], v[0], v[2], v[3]]).collect();
     // No flat or inverted tetrahedron (Bowyer–Watson guarantees it; checked exactly, it is cheap).
     if let Some(v) = tets

@@ -227,7 +227,7 @@ impl Certificate {
         }
         let l = &self.tol[t];
         for (k, &lk) in l.iter().take(4).enumerate() {
-            let (u, sh) = tri.adjacent[t][k];
+            let (u, sh) = tri.adjacent.get(t, k);
             let u = u as usize;
             if u >= n_t {
                 // An inconsistent complex: the test reports it.
@@ -243,7 +243,7 @@ impl Certificate {
                 // The face belongs to the smaller tetrahedron `u`, which is not looked at: tested
                 // (from `u`) against `u`'s tolerance of it.
                 let back = (t as u32, [-sh[0], -sh[1], -sh[2]]);
-                match (0..4).find(|&j| tri.adjacent[u][j] == back) {
+                match (0..4).find(|&j| tri.adjacent.get(u, j) == back) {
                     Some(j) => {
                         if d.max(du) >= self.tol[u][j] as f64 {
                             out.push(selected(u as u32, j as u8));
@@ -252,7 +252,7 @@ impl Certificate {
                     // An inconsistent complex: every face of `u` towards `t`.
                     None => out.extend(
                         (0..4)
-                            .filter(|&j| tri.adjacent[u][j].0 as usize == t)
+                            .filter(|&j| tri.adjacent.tet(u, j) as usize == t)
                             .map(|j| selected(u as u32, j as u8)),
                     ),
                 }
@@ -378,7 +378,7 @@ impl PeriodicDelaunay {
     /// The vertex across face `k` of tetrahedron `t`, in `t`'s frame (`None` only on an inconsistent
     /// complex).
     pub fn opposite(&self, t: usize, k: usize) -> Option<Image> {
-        let (u, sh) = self.adjacent[t][k];
+        let (u, sh) = self.adjacent.get(t, k);
         let face = FACE[k].map(|m| self.tets[t][m]);
         self.tets
             .get(u as usize)?
@@ -443,7 +443,7 @@ impl PeriodicDelaunay {
                 let d = if k == 4 {
                     d_t
                 } else {
-                    match self.adjacent[t][k].0 as usize {
+                    match self.adjacent.tet(t, k) as usize {
                         u if u < m => d_t.max(dt(u)),
                         _ => f64::INFINITY,
                     }
@@ -570,14 +570,14 @@ impl PeriodicDelaunay {
                 };
             }
             for k in 0..4 {
-                if written_later(t, self.adjacent[t][k].0) || is_kept(t, k) {
+                if written_later(t, self.adjacent.tet(t, k)) || is_kept(t, k) {
                     continue;
                 }
-                let (u, sh) = self.adjacent[t][k];
+                let (u, sh) = self.adjacent.get(t, k);
                 let back_shift = [-sh[0], -sh[1], -sh[2]];
                 let j = self
                     .adjacent
-                    .get(u as usize)
+                    .get_row(u as usize)
                     .and_then(|a| (0..4).find(|&j| a[j] == (t as u32, back_shift)));
                 // Every face from the larger of its two tetrahedra (its five points in that one's
                 // order; the rounding of the enclosure depends on it), whichever of them is being
@@ -622,7 +622,11 @@ impl PeriodicDelaunay {
         let with_neighbours = (0..count)
             .flat_map(|q| {
                 let t = slots.at(q) as usize;
-                self.adjacent[t].iter().map(|a| a.0 as usize).chain([t])
+                self.adjacent
+                    .tets(t)
+                    .into_iter()
+                    .map(|u| u as usize)
+                    .chain([t])
             })
             .filter(|&u| u < n_t);
         // Marked when they may be many (not listed first: for a whole renewal that list was 40
@@ -755,9 +759,9 @@ impl PeriodicDelaunay {
     fn tmin_of(&self, c: &Certificate, t: usize) -> f32 {
         let mut m = c.tol[t].iter().fold(f32::INFINITY, |m, &x| m.min(x));
         for k in 0..4 {
-            let (u, sh) = self.adjacent[t][k];
+            let (u, sh) = self.adjacent.get(t, k);
             let back = (t as u32, [-sh[0], -sh[1], -sh[2]]);
-            match self.adjacent.get(u as usize) {
+            match self.adjacent.get_row(u as usize) {
                 Some(a) => {
                     if let Some(j) = (0..4).find(|&j| a[j] == back) {
                         m = m.min(c.tol[u as usize][j]);

@@ -63,7 +63,7 @@ fn back_entry(
     old: (u32, Offset),
 ) -> Option<usize> {
     let j = mesh.face_entry(u, su, FACE[k].map(|m| w[m]))?;
-    (mesh.adj[u as usize][j] == old).then_some(j)
+    (mesh.adj.get(u as usize, j) == old).then_some(j)
 }
 
 /// The `idx`-th slot for a new tetrahedron: a freed one while they last, then a new one; saved.
@@ -173,7 +173,7 @@ impl PeriodicDelaunay {
             i += 1;
             let st = shift[t as usize].unwrap_or([0; 3]);
             for k in 0..4 {
-                let (u, su) = self.adjacent[t as usize][k];
+                let (u, su) = self.adjacent.get(t as usize, k);
                 let s = add_checked(su, st)?;
                 match shift[u as usize] {
                     Some(x) if x == s => continue,
@@ -215,7 +215,8 @@ impl PeriodicDelaunay {
             match back_entry(&mesh, u, su, w, k, (t, back_old)) {
                 Some(j) => {
                     mesh.save(u);
-                    mesh.adj[u as usize][j] = (slot, [-su[0], -su[1], -su[2]]);
+                    mesh.adj
+                        .set(u as usize, j, (slot, [-su[0], -su[1], -su[2]]));
                 }
                 None => return Err(self.abort(mesh, "inconsistent adjacency")),
             }
@@ -230,14 +231,14 @@ impl PeriodicDelaunay {
                 match edge_face.remove(&key) {
                     Some((other, oj)) => {
                         *aj = (other, [0; 3]);
-                        mesh.adj[other as usize][oj] = (slot, [0; 3]);
+                        mesh.adj.set(other as usize, oj, (slot, [0; 3]));
                     }
                     None => {
                         edge_face.insert(key, (slot, j));
                     }
                 }
             }
-            mesh.adj[slot as usize] = a;
+            mesh.adj.set_row(slot as usize, a);
         }
         if !edge_face.is_empty() {
             return Err(self.abort(mesh, "cavity boundary is not closed"));
@@ -285,7 +286,7 @@ impl PeriodicDelaunay {
                 return Err(Refused("node joined to its own image"));
             }
             for k in 0..4 {
-                let (u, su) = self.adjacent[t as usize][k];
+                let (u, su) = self.adjacent.get(t as usize, k);
                 let s = add_checked(su, st)?;
                 if k == kv {
                     link.push((t, k, (u, s), [-su[0], -su[1], -su[2]]));
@@ -479,7 +480,8 @@ impl PeriodicDelaunay {
                     match back_entry(&mesh, u, su, mesh.tets[slot as usize], kout, (t, back_old)) {
                         Some(j) => {
                             mesh.save(u);
-                            mesh.adj[u as usize][j] = (slot, [-su[0], -su[1], -su[2]]);
+                            mesh.adj
+                                .set(u as usize, j, (slot, [-su[0], -su[1], -su[2]]));
                         }
                         None => return Err(self.abort(mesh, "inconsistent adjacency")),
                     }
@@ -491,7 +493,7 @@ impl PeriodicDelaunay {
                     }
                 }
             }
-            mesh.adj[slot as usize] = a;
+            mesh.adj.set_row(slot as usize, a);
         }
         let dirty: Vec<u32> = verts.iter().map(|x| x.0).chain([v]).collect();
         let changed = self.finalize(mesh, &dirty);

@@ -34,6 +34,7 @@
 //!
 //! The module knows nothing about cells or kinds.
 
+pub mod adjacency;
 mod bowyer_watson;
 mod build;
 pub mod certificate;
@@ -286,7 +287,7 @@ pub struct PeriodicDelaunay {
     pub(crate) tets: Vec<[Image; 4]>,
     /// `adjacent[t][k] = (u, shift)`: the tetrahedron across the face opposite vertex `k` of `t`; adding
     /// `shift` to the offsets of `u` puts it in the frame of `t`.
-    pub(crate) adjacent: Vec<[(u32, Offset); 4]>,
+    pub(crate) adjacent: adjacency::Adjacency,
     pub(crate) edges: Vec<Edge>,
     /// CSR neighbour lists, made from `edges` on first use (only tests and diagnostics read them).
     pub(crate) nbr: std::sync::OnceLock<(Vec<u32>, Vec<Image>)>,
@@ -360,7 +361,7 @@ impl PeriodicDelaunay {
     /// Neighbour of tetrahedron `t` across the face opposite its vertex `k`, with the shift that takes
     /// that tetrahedron's offsets into `t`'s frame.
     pub fn adjacent(&self, t: usize, k: usize) -> (usize, Offset) {
-        let (u, s) = self.adjacent[t][k];
+        let (u, s) = self.adjacent.get(t, k);
         (u as usize, s)
     }
 
@@ -480,10 +481,11 @@ impl PeriodicDelaunay {
             new_of[old as usize] = new as u32;
         }
         self.tets = order.iter().map(|&(_, t)| self.tets[t as usize]).collect();
-        self.adjacent = order
-            .iter()
-            .map(|&(_, t)| self.adjacent[t as usize].map(|(u, s)| (new_of[u as usize], s)))
-            .collect();
+        self.adjacent = adjacency::Adjacency::from_rows(order.iter().map(|&(_, t)| {
+            self.adjacent
+                .row(t as usize)
+                .map(|(u, s)| (new_of[u as usize], s))
+        }));
         new_of
     }
 }

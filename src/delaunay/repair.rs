@@ -148,20 +148,20 @@ impl PeriodicDelaunay {
         for (i, &t) in changed.iter().enumerate() {
             let at = shift_of[i];
             for k in 0..4 {
-                let (u, s) = mesh.adj[t as usize][k];
+                let (u, s) = mesh.adj.get(t as usize, k);
                 let au = a_of(u);
                 let ns = [0, 1, 2].map(|d| s[d] + at[d] - au[d]);
-                mesh.adj[t as usize][k] = (u, ns);
+                mesh.adj.set(t as usize, k, (u, ns));
                 if changed.binary_search(&u).is_err() {
                     let back = [-s[0], -s[1], -s[2]];
-                    if let Some(j) = (0..4).find(|&j| mesh.adj[u as usize][j] == (t, back)) {
+                    if let Some(j) = (0..4).find(|&j| mesh.adj.get(u as usize, j) == (t, back)) {
                         backs.push((u, j, [-ns[0], -ns[1], -ns[2]]));
                     }
                 }
             }
         }
         for (u, j, s) in backs {
-            mesh.adj[u as usize][j].1 = s;
+            mesh.adj.set_shift(u as usize, j, s);
         }
         if extra_dirty.is_empty() {
             self.patch_edges_after_flips(&mesh, &changed, &old_tets);
@@ -301,7 +301,7 @@ pub(super) fn lawson(mesh: &mut Mesh<'_>, seeds: &[(u32, u8)]) -> Result<usize, 
             return Err(RebuildReason::Inverted);
         }
         for k in 0..4 {
-            let u = mesh.adj[t as usize][k].0 as usize;
+            let u = mesh.adj.tet(t as usize, k) as usize;
             if u >= mesh.alive.len() || !mesh.alive[u] {
                 return Err(RebuildReason::FlipFailed);
             }
@@ -328,19 +328,20 @@ fn pop(mesh: &mut Mesh<'_>) {
 fn move_slot(mesh: &mut Mesh<'_>, from: u32, to: u32) {
     let (f, t) = (from as usize, to as usize);
     mesh.tets[t] = mesh.tets[f];
-    mesh.adj[t] = mesh.adj[f];
+    let moved = mesh.adj.row(f);
+    mesh.adj.set_row(t, moved);
     mesh.alive[t] = true;
     mesh.alive[f] = false;
     for k in 0..4 {
-        let (u, s) = mesh.adj[t][k];
+        let (u, s) = mesh.adj.get(t, k);
         if u == from {
             // Adjacent to itself (a tiny box): the entry moves with it.
-            mesh.adj[t][k].0 = to;
+            mesh.adj.set_tet(t, k, to);
             continue;
         }
         let back = [-s[0], -s[1], -s[2]];
-        if let Some(j) = (0..4).find(|&j| mesh.adj[u as usize][j] == (from, back)) {
-            mesh.adj[u as usize][j].0 = to;
+        if let Some(j) = (0..4).find(|&j| mesh.adj.get(u as usize, j) == (from, back)) {
+            mesh.adj.set_tet(u as usize, j, to);
         }
     }
 }

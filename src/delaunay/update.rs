@@ -207,7 +207,7 @@ impl PeriodicDelaunay {
         // decides, and a violation found there is repaired there.
         for t in 0..mesh.tets.len() {
             for k in 0..4 {
-                if (mesh.adj[t][k].0 as usize) < t {
+                if (mesh.adj.tet(t, k) as usize) < t {
                     continue;
                 }
                 if mesh.violates(t as u32, k)? {
@@ -232,7 +232,7 @@ impl PeriodicDelaunay {
                 continue;
             }
             for k in 0..4 {
-                let u = mesh.adj[t][k].0 as usize;
+                let u = mesh.adj.tet(t, k) as usize;
                 if u >= mesh.alive.len() || !mesh.alive[u] {
                     return Err(RebuildReason::FlipFailed);
                 }
@@ -250,17 +250,19 @@ impl PeriodicDelaunay {
                 moved.push(a);
             }
         }
-        let mut adjacent = Vec::with_capacity(tets.len());
-        for (t, a) in mesh.adj.iter().enumerate() {
-            if !mesh.alive[t] {
-                continue;
-            }
-            let at = moved[index[t] as usize];
-            adjacent.push(a.map(|(u, s)| {
-                let au = moved[index[u as usize] as usize];
-                (index[u as usize], [0, 1, 2].map(|d| s[d] + at[d] - au[d]))
-            }));
-        }
+        let adjacent = super::adjacency::Adjacency::from_rows(
+            mesh.adj
+                .rows()
+                .enumerate()
+                .filter(|&(t, _)| mesh.alive[t])
+                .map(|(t, a)| {
+                    let at = moved[index[t] as usize];
+                    a.map(|(u, s)| {
+                        let au = moved[index[u as usize] as usize];
+                        (index[u as usize], [0, 1, 2].map(|d| s[d] + at[d] - au[d]))
+                    })
+                }),
+        );
         self.edges = edge_list(&tets);
         self.tets = tets;
         self.adjacent = adjacent;
@@ -280,11 +282,13 @@ impl PeriodicDelaunay {
             self.tets[t] = nv;
             moved.push(a);
         }
-        for (t, a) in self.adjacent.iter_mut().enumerate() {
+        for t in 0..self.adjacent.len() {
             let at = moved[t];
-            for (u, s) in a.iter_mut() {
-                let au = moved[*u as usize];
-                *s = [0, 1, 2].map(|d| s[d] + at[d] - au[d]);
+            for k in 0..4 {
+                let (u, s) = self.adjacent.get(t, k);
+                let au = moved[u as usize];
+                self.adjacent
+                    .set_shift(t, k, [0, 1, 2].map(|d| s[d] + at[d] - au[d]));
             }
         }
         let mut far = false;
@@ -313,7 +317,7 @@ pub(super) struct Mesh<'a> {
     /// the predicates read the frame through this renaming (see `repair.rs`).
     pub(super) ws: Option<&'a [[i32; 2]]>,
     pub(super) tets: Vec<[Image; 4]>,
-    pub(super) adj: Vec<[(u32, Offset); 4]>,
+    pub(super) adj: super::adjacency::Adjacency,
     pub(super) alive: Vec<bool>,
     pub(super) free: Vec<u32>,
     pub(super) corrupt: bool,
@@ -390,7 +394,8 @@ impl Mesh<'_> {
         let i = s as usize;
         if i < u.len && !u.stamp[i] {
             u.stamp[i] = true;
-            u.saved.push((s, self.tets[i], self.adj[i], self.alive[i]));
+            u.saved
+                .push((s, self.tets[i], self.adj.row(i), self.alive[i]));
         }
     }
 
@@ -399,7 +404,7 @@ impl Mesh<'_> {
         if let Some(u) = self.undo.take() {
             for &(s, t, a, al) in u.saved.iter().rev() {
                 self.tets[s as usize] = t;
-                self.adj[s as usize] = a;
+                self.adj.set_row(s as usize, a);
                 self.alive[s as usize] = al;
             }
             self.tets.truncate(u.len);
@@ -411,7 +416,7 @@ impl Mesh<'_> {
     /// The neighbour across face `k` of `t`: (tetrahedron, shift into t's frame, its local index of
     /// the vertex opposite the face, that vertex in t's frame).
     fn across(&self, t: u32, k: usize) -> Option<(u32, Offset, usize, Image)> {
-        let (u, s) = self.adj[t as usize][k];
+        let (u, s) = self.adj.get(t as usize, k);
         if u as usize >= self.tets.len() {
             return None;
         }
@@ -461,7 +466,8 @@ impl Mesh<'_> {
         match self.face_entry(x, sigma, face) {
             Some(j) => {
                 self.save(x);
-                self.adj[x as usize][j] = (slot, [-sigma[0], -sigma[1], -sigma[2]])
+                self.adj
+                    .set(x as usize, j, (slot, [-sigma[0], -sigma[1], -sigma[2]]))
             }
             // Cannot happen for a consistent complex; the repair is then abandoned (rebuild).
             None => self.corrupt = true,
@@ -485,8 +491,8 @@ impl Mesh<'_> {
             })
             .collect();
         let o: Vec<i32> = cand.iter().map(|&w| self.orient(w)).collect();
-        let at = self.adj[t as usize];
-        let au = self.adj[u as usize];
+        let at = self.adj.row(t as usize);
+        let au = self.adj.row(u as usize);
         let uu = self.tets[u as usize];
         // Neighbour of u across its face opposite the vertex X of t (X in t's frame), in t's frame.
         let u_outer = |x: Image| -> Option<(u32, Offset)> {
@@ -526,7 +532,7 @@ impl Mesh<'_> {
                         a[p] = (slots[j], [0, 0, 0]);
                     }
                 }
-                self.adj[slot as usize] = a;
+                self.adj.set_row(slot as usize, a);
             }
             for (i, &m) in ms.iter().enumerate() {
                 let w = cand[i];
@@ -565,7 +571,7 @@ impl Mesh<'_> {
         if extra.next() != Some(&e) || extra.next().is_some() {
             return None;
         }
-        let av = self.adj[v as usize];
+        let av = self.adj.row(v as usize);
         let v_orig = self.tets[v as usize];
         let v_outer = |x: Image| -> Option<(u32, Offset)> {
             let j = v_orig.iter().position(|&y| y == minus(x, sv))?;
@@ -598,7 +604,7 @@ impl Mesh<'_> {
             a[k] = outer[n].1;
             a[m0] = outer[n].2;
             a[other] = (slots[1 - n], [0, 0, 0]);
-            self.adj[slot as usize] = a;
+            self.adj.set_row(slot as usize, a);
         }
         for (n, &i) in keep.iter().enumerate() {
             let m = ms[i];
@@ -631,7 +637,7 @@ impl Mesh<'_> {
         let (a, b, c, d) = (tt[ab[0]], tt[ab[1]], tt[m0], tt[k]);
         let uu = self.tets[u as usize];
         // v across t's face (a, b, d), with its fourth vertex f.
-        let (v, sv) = self.adj[t as usize][m0];
+        let (v, sv) = self.adj.get(t as usize, m0);
         if v == t || v == u || v as usize >= self.tets.len() {
             return None;
         }
@@ -650,7 +656,7 @@ impl Mesh<'_> {
         if jc == ku {
             return None;
         }
-        let (w, sw0) = self.adj[u as usize][jc];
+        let (w, sw0) = self.adj.get(u as usize, jc);
         let sw = plus(sw0, s);
         if [t, u, v].contains(&w) || w as usize >= self.tets.len() {
             return None;
@@ -664,7 +670,7 @@ impl Mesh<'_> {
         let mut outer: Vec<([Image; 3], (u32, Offset))> = Vec::with_capacity(8);
         for &(x, sx) in &olds {
             let orig = self.tets[x as usize];
-            let adj = self.adj[x as usize];
+            let adj = self.adj.row(x as usize);
             for y in [a, b] {
                 let j = orig.iter().position(|&q| q == minus(y, sx))?;
                 let (nb, sigma) = adj[j];
@@ -709,7 +715,7 @@ impl Mesh<'_> {
         for (i, x) in new.iter().enumerate() {
             self.tets[slots[i] as usize] = *x;
             self.alive[slots[i] as usize] = true;
-            self.adj[slots[i] as usize] = adjs[i];
+            self.adj.set_row(slots[i] as usize, adjs[i]);
         }
         for (nb, sigma, face, slot) in backs {
             self.set_back(nb, sigma, face, slot);

@@ -36,7 +36,7 @@ pub(crate) fn stored_adjacency_matches(
             tets.len()
         ));
     }
-    for (t, (stored, want)) in tri.adjacent.iter().zip(&adj).enumerate() {
+    for (t, (stored, want)) in tri.adjacent.rows().zip(&adj).enumerate() {
         if let Some(k) = (0..4).find(|&k| stored[k] != want[k]) {
             return Err(format!(
                 "stored neighbour of tetrahedron {t} across face {k} is {:?}, its face is shared with {:?}",

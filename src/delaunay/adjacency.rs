@@ -1,0 +1,234 @@
+//! The tetrahedra's neighbours, compactly: for face `k` of tetrahedron `t`, the tetrahedron `u` across
+//! it and the shift that takes `u`'s offsets into `t`'s frame.
+//!
+//! Stored as four `u32` neighbours and four one-byte shift codes per tetrahedron (20 bytes instead of
+//! the 32 of four `(u32, [i8; 3])`: at 10^5 nodes 72 bytes per node less). A code names a shift whose
+//! components are each in `-2..=2` (125 codes; between two normalised tetrahedra that is every shift
+//! but in the smallest boxes); any other shift is kept exactly in a side table under the code
+//! [`WIDE`], so there is no range limit and no error path. Reads and writes go through
+//! [`Adjacency::get`], [`Adjacency::set`] and the whole-row forms.
+
+use super::fxhash::FxHashMap;
+use super::Offset;
+
+/// One neighbour entry: the tetrahedron across the face and the shift into this one's frame.
+pub type Neighbour = (u32, Offset);
+
+/// The code of a shift kept in the side table.
+const WIDE: u8 = 255;
+
+/// The shift of each code below 125.
+const DECODE: [Offset; 125] = {
+    let mut t = [[0i8; 3]; 125];
+    let mut c = 0;
+    while c < 125 {
+        t[c] = [
+            (c / 25) as i8 - 2,
+            ((c / 5) % 5) as i8 - 2,
+            (c % 5) as i8 - 2,
+        ];
+        c += 1;
+    }
+    t
+};
+
+/// The code of `s`, if its components are all in `-2..=2`.
+#[inline]
+fn encode(s: Offset) -> Option<u8> {
+    if s.iter().all(|&x| (-2..=2).contains(&x)) {
+        let [a, b, c] = s.map(|x| (x + 2) as u8);
+        Some(a * 25 + b * 5 + c)
+    } else {
+        None
+    }
+}
+
+/// The neighbours of a list of tetrahedra (see the module doc).
+#[derive(Clone, Debug, Default)]
+pub struct Adjacency {
+    tet: Vec<[u32; 4]>,
+    code: Vec<[u8; 4]>,
+    wide: FxHashMap<(u32, u8), Offset>,
+}
+
+impl PartialEq for Adjacency {
+    fn eq(&self, other: &Self) -> bool {
+        self.len() == other.len() && self.rows().eq(other.rows())
+    }
+}
+
+impl Adjacency {
+    /// The adjacency of the rows `rows`, in order.
+    pub fn from_rows(rows: impl IntoIterator<Item = [Neighbour; 4]>) -> Adjacency {
+        let rows = rows.into_iter();
+        let mut a = Adjacency::default();
+        a.tet.reserve_exact(rows.size_hint().0);
+        a.code.reserve_exact(rows.size_hint().0);
+        for r in rows {
+            a.push(r);
+        }
+        a
+    }
+
+    /// The number of tetrahedra.
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.tet.len()
+    }
+
+    /// Whether there is none.
+    pub fn is_empty(&self) -> bool {
+        self.tet.is_empty()
+    }
+
+    /// The neighbour across face `k` of `t`.
+    #[inline]
+    pub fn get(&self, t: usize, k: usize) -> Neighbour {
+        (self.tet[t][k], self.shift(t, k))
+    }
+
+    /// The tetrahedron across face `k` of `t`.
+    #[inline]
+    pub fn tet(&self, t: usize, k: usize) -> u32 {
+        self.tet[t][k]
+    }
+
+    /// The four neighbour tetrahedra of `t`.
+    #[inline]
+    pub fn tets(&self, t: usize) -> [u32; 4] {
+        self.tet[t]
+    }
+
+    /// The shift across face `k` of `t`.
+    #[inline]
+    pub fn shift(&self, t: usize, k: usize) -> Offset {
+        match self.code[t][k] {
+            WIDE => self
+                .wide
+                .get(&(t as u32, k as u8))
+                .copied()
+                .unwrap_or([0; 3]),
+            c => DECODE[c as usize],
+        }
+    }
+
+    /// The four neighbours of `t`.
+    #[inline]
+    pub fn row(&self, t: usize) -> [Neighbour; 4] {
+        [0, 1, 2, 3].map(|k| self.get(t, k))
+    }
+
+    /// The row of `t`, or `None` beyond the list.
+    #[inline]
+    pub fn get_row(&self, t: usize) -> Option<[Neighbour; 4]> {
+        (t < self.len()).then(|| self.row(t))
+    }
+
+    /// Every row, in order.
+    pub fn rows(&self) -> impl Iterator<Item = [Neighbour; 4]> + '_ {
+        (0..self.len()).map(|t| self.row(t))
+    }
+
+    /// Sets the neighbour across face `k` of `t`.
+    #[inline]
+    pub fn set(&mut self, t: usize, k: usize, (u, s): Neighbour) {
+        self.tet[t][k] = u;
+        self.set_shift(t, k, s);
+    }
+
+    /// Sets the tetrahedron across face `k` of `t`, keeping the shift.
+    #[inline]
+    pub fn set_tet(&mut self, t: usize, k: usize, u: u32) {
+        self.tet[t][k] = u;
+    }
+
+    /// Sets the shift across face `k` of `t`, keeping the tetrahedron.
+    #[inline]
+    pub fn set_shift(&mut self, t: usize, k: usize, s: Offset) {
+        let key = (t as u32, k as u8);
+        if self.code[t][k] == WIDE {
+            self.wide.remove(&key);
+        }
+        self.code[t][k] = match encode(s) {
+            Some(c) => c,
+            None => {
+                self.wide.insert(key, s);
+                WIDE
+            }
+        };
+    }
+
+    /// Sets the four neighbours of `t`.
+    #[inline]
+    pub fn set_row(&mut self, t: usize, row: [Neighbour; 4]) {
+        for (k, x) in row.into_iter().enumerate() {
+            self.set(t, k, x);
+        }
+    }
+
+    /// Appends a tetrahedron's row.
+    pub fn push(&mut self, row: [Neighbour; 4]) {
+        self.tet.push([0; 4]);
+        self.code.push([0; 4]);
+        self.set_row(self.len() - 1, row);
+    }
+
+    /// Removes the last row.
+    pub fn pop(&mut self) {
+        self.truncate(self.len().saturating_sub(1));
+    }
+
+    /// Keeps the first `len` rows.
+    pub fn truncate(&mut self, len: usize) {
+        if len >= self.len() {
+            return;
+        }
+        if !self.wide.is_empty() {
+            self.wide.retain(|&(t, _), _| (t as usize) < len);
+        }
+        self.tet.truncate(len);
+        self.code.truncate(len);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every shift round-trips, coded or wide, through sets, row moves, truncation and pops.
+    #[test]
+    fn shifts_of_any_size_are_kept_exactly() {
+        let shifts: Vec<Offset> = (-3..=3)
+            .flat_map(|a| (-3..=3).flat_map(move |b| (-3..=3).map(move |c| [a, b, c])))
+            .chain([[63, -63, 1], [-128, 127, 0]])
+            .collect();
+        let mut a = Adjacency::default();
+        let mut want: Vec<[Neighbour; 4]> = Vec::new();
+        for (i, s) in shifts.iter().enumerate() {
+            let row = [0, 1, 2, 3].map(|k| ((i * 4 + k) as u32, shifts[(i + k) % shifts.len()]));
+            a.push(row);
+            want.push(row);
+            assert_eq!(a.get(i, 0), (4 * i as u32, *s));
+        }
+        assert!(a.rows().eq(want.iter().copied()));
+        // Overwrite wide with coded and coded with wide, move a row, shorten.
+        a.set(0, 0, (9, [0, 0, 0]));
+        want[0][0] = (9, [0, 0, 0]);
+        a.set_shift(1, 2, [-100, 5, 5]);
+        want[1][2].1 = [-100, 5, 5];
+        a.set_tet(1, 2, 77);
+        want[1][2].0 = 77;
+        let last = want.len() - 1;
+        a.set_row(2, a.row(last));
+        want[2] = want[last];
+        a.pop();
+        want.pop();
+        assert!(a.rows().eq(want.iter().copied()));
+        a.truncate(40);
+        want.truncate(40);
+        assert!(a.rows().eq(want.iter().copied()));
+        assert!(a.wide.keys().all(|&(t, _)| (t as usize) < 40));
+        assert_eq!(a, Adjacency::from_rows(want.iter().copied()));
+        assert_eq!(a.get_row(40), None);
+    }
+}
