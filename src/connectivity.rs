@@ -645,7 +645,7 @@ impl Connectivity {
         let tets = self.tri.tetrahedra();
         let involves_v = |t: u32, k: u8| {
             let tu = t as usize;
-            tets[tu].iter().any(|im| in_v[im.0 as usize])
+            tets.tets(tu).iter().any(|&i| in_v[i as usize])
                 || self
                     .tri
                     .opposite(tu, k as usize)
@@ -676,7 +676,7 @@ impl Connectivity {
     fn mark_vertices(&self, tets: &[u32], mark: &mut [bool], among: Option<&[bool]>) -> usize {
         let mut added = 0;
         for &t in tets {
-            for im in self.tri.tetrahedra()[t as usize] {
+            for im in self.tri.tetrahedra().row(t as usize) {
                 let i = im.0 as usize;
                 if !mark[i] && among.map_or(true, |a| a[i]) {
                     mark[i] = true;
@@ -1377,7 +1377,7 @@ impl Connectivity {
     fn holds(&self, t: u32, k: u8) -> Option<bool> {
         let ws = &self.wrap_shift;
         let tu = t as usize;
-        let [a, b, c, d] = self.tri.tetrahedra()[tu];
+        let [a, b, c, d] = self.tri.tetrahedra().row(tu);
         let v = [
             Self::stored(ws, a)?,
             Self::stored(ws, b)?,
@@ -1573,7 +1573,7 @@ fn surface_from_sides(sides: &[SurfaceSide], out: &mut Vec<PeriodicTriangle>) {
 /// The sides of `S^E` among the four faces of tetrahedron `t` (see [`epithelial_surface`]), into `out`.
 fn surface_sides_of(tri: &PeriodicDelaunay, kinds: &[Kind], t: usize, out: &mut Vec<SurfaceSide>) {
     let kind = |im: &Image| kinds[im.0 as usize];
-    let v = tri.tetrahedra()[t];
+    let v = tri.tetrahedra().row(t);
     if v.iter().filter(|x| kind(x) == Kind::Epithelial).count() < 3 {
         return;
     }

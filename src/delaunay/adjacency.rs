@@ -1,15 +1,20 @@
-//! The tetrahedra's neighbours, compactly: for face `k` of tetrahedron `t`, the tetrahedron `u` across
-//! it and the shift that takes `u`'s offsets into `t`'s frame.
+//! Four `(u32, offset)` entries per tetrahedron, compactly ([`Quads`]): its vertices (the images of
+//! `PeriodicDelaunay::tetrahedra`, normalised so that the smallest is at offset zero) or its
+//! neighbours (for face `k` of tetrahedron `t`, the tetrahedron `u` across it and the shift that takes
+//! `u`'s offsets into `t`'s frame: [`Adjacency`]).
 //!
-//! Stored as four `u32` neighbours and four one-byte shift codes per tetrahedron (20 bytes instead of
-//! the 32 of four `(u32, [i8; 3])`: at 10^5 nodes 72 bytes per node less). A code names a shift whose
-//! components are each in `-2..=2` (125 codes; between two normalised tetrahedra that is every shift
-//! but in the smallest boxes); any other shift is kept exactly in a side table under the code
-//! [`WIDE`], so there is no range limit and no error path. Reads and writes go through
-//! [`Adjacency::get`], [`Adjacency::set`] and the whole-row forms.
+//! Stored as four `u32` and four one-byte offset codes per tetrahedron (20 bytes instead of the 32 of
+//! four `(u32, [i8; 3])`: at 10^5 nodes 72 bytes per node less for each of the two lists). A code names
+//! an offset whose components are each in `-2..=2` (125 codes: in a normalised tetrahedron, and
+//! between two of them, that is every offset but in the smallest boxes); any other offset is kept
+//! exactly in a side table under the code [`WIDE`], so there is no range limit and no error path.
+//! Reads and writes go through [`Quads::get`], [`Quads::set`] and the whole-row forms.
 
 use super::fxhash::FxHashMap;
 use super::Offset;
+
+/// The tetrahedra's neighbours.
+pub type Adjacency = Quads;
 
 /// One neighbour entry: the tetrahedron across the face and the shift into this one's frame.
 pub type Neighbour = (u32, Offset);
@@ -17,9 +22,10 @@ pub type Neighbour = (u32, Offset);
 /// The code of a shift kept in the side table.
 const WIDE: u8 = 255;
 
-/// The shift of each code below 125.
-const DECODE: [Offset; 125] = {
-    let mut t = [[0i8; 3]; 125];
+/// The shift of each code below 125 (the table has an entry for every byte, so that a lookup needs no
+/// bounds check; the codes from 125 on are not used but for [`WIDE`], which is looked up elsewhere).
+const DECODE: [Offset; 256] = {
+    let mut t = [[0i8; 3]; 256];
     let mut c = 0;
     while c < 125 {
         t[c] = [
@@ -43,25 +49,75 @@ fn encode(s: Offset) -> Option<u8> {
     }
 }
 
-/// The neighbours of a list of tetrahedra (see the module doc).
+/// Four `(u32, offset)` entries per tetrahedron, compactly: its vertices (images) or its neighbours
+/// (see the module doc).
 #[derive(Clone, Debug, Default)]
-pub struct Adjacency {
+pub struct Quads {
     tet: Vec<[u32; 4]>,
     code: Vec<[u8; 4]>,
     wide: FxHashMap<(u32, u8), Offset>,
 }
 
-impl PartialEq for Adjacency {
+impl PartialEq for Quads {
     fn eq(&self, other: &Self) -> bool {
         self.len() == other.len() && self.rows().eq(other.rows())
     }
 }
 
-impl Adjacency {
-    /// The adjacency of the rows `rows`, in order.
-    pub fn from_rows(rows: impl IntoIterator<Item = [Neighbour; 4]>) -> Adjacency {
+impl FromIterator<[Neighbour; 4]> for Quads {
+    fn from_iter<I: IntoIterator<Item = [Neighbour; 4]>>(rows: I) -> Quads {
+        Quads::from_rows(rows)
+    }
+}
+
+/// A list of tetrahedra read by row: [`Quads`] or a plain slice of them.
+pub trait Rows {
+    /// The number of rows.
+    fn count(&self) -> usize;
+    /// Row `t`.
+    fn at(&self, t: usize) -> [Neighbour; 4];
+}
+
+impl Rows for Quads {
+    fn count(&self) -> usize {
+        self.len()
+    }
+    fn at(&self, t: usize) -> [Neighbour; 4] {
+        self.row(t)
+    }
+}
+
+impl Rows for [[Neighbour; 4]] {
+    fn count(&self) -> usize {
+        self.len()
+    }
+    fn at(&self, t: usize) -> [Neighbour; 4] {
+        self[t]
+    }
+}
+
+impl Rows for Vec<[Neighbour; 4]> {
+    fn count(&self) -> usize {
+        self.len()
+    }
+    fn at(&self, t: usize) -> [Neighbour; 4] {
+        self[t]
+    }
+}
+
+impl<'a> IntoIterator for &'a Quads {
+    type Item = [Neighbour; 4];
+    type IntoIter = Box<dyn Iterator<Item = [Neighbour; 4]> + 'a>;
+    fn into_iter(self) -> Self::IntoIter {
+        Box::new(self.rows())
+    }
+}
+
+impl Quads {
+    /// The rows `rows`, in order.
+    pub fn from_rows(rows: impl IntoIterator<Item = [Neighbour; 4]>) -> Quads {
         let rows = rows.into_iter();
-        let mut a = Adjacency::default();
+        let mut a = Quads::default();
         a.tet.reserve_exact(rows.size_hint().0);
         a.code.reserve_exact(rows.size_hint().0);
         for r in rows {
@@ -82,44 +138,54 @@ impl Adjacency {
     }
 
     /// The neighbour across face `k` of `t`.
-    #[inline]
+    #[inline(always)]
     pub fn get(&self, t: usize, k: usize) -> Neighbour {
         (self.tet[t][k], self.shift(t, k))
     }
 
     /// The tetrahedron across face `k` of `t`.
-    #[inline]
+    #[inline(always)]
     pub fn tet(&self, t: usize, k: usize) -> u32 {
         self.tet[t][k]
     }
 
     /// The four neighbour tetrahedra of `t`.
-    #[inline]
+    #[inline(always)]
     pub fn tets(&self, t: usize) -> [u32; 4] {
         self.tet[t]
     }
 
     /// The shift across face `k` of `t`.
-    #[inline]
+    #[inline(always)]
     pub fn shift(&self, t: usize, k: usize) -> Offset {
-        match self.code[t][k] {
-            WIDE => self
-                .wide
+        self.decode(t, k, self.code[t][k])
+    }
+
+    #[inline(always)]
+    fn decode(&self, t: usize, k: usize, c: u8) -> Offset {
+        if c == WIDE {
+            self.wide
                 .get(&(t as u32, k as u8))
                 .copied()
-                .unwrap_or([0; 3]),
-            c => DECODE[c as usize],
+                .unwrap_or([0; 3])
+        } else {
+            DECODE[c as usize]
         }
     }
 
     /// The four neighbours of `t`.
-    #[inline]
+    #[inline(always)]
     pub fn row(&self, t: usize) -> [Neighbour; 4] {
-        [0, 1, 2, 3].map(|k| self.get(t, k))
+        let (n, c) = (self.tet[t], self.code[t]);
+        if c.contains(&WIDE) {
+            [0, 1, 2, 3].map(|k| (n[k], self.decode(t, k, c[k])))
+        } else {
+            [0, 1, 2, 3].map(|k| (n[k], DECODE[c[k] as usize]))
+        }
     }
 
     /// The row of `t`, or `None` beyond the list.
-    #[inline]
+    #[inline(always)]
     pub fn get_row(&self, t: usize) -> Option<[Neighbour; 4]> {
         (t < self.len()).then(|| self.row(t))
     }
@@ -127,6 +193,16 @@ impl Adjacency {
     /// Every row, in order.
     pub fn rows(&self) -> impl Iterator<Item = [Neighbour; 4]> + '_ {
         (0..self.len()).map(|t| self.row(t))
+    }
+
+    /// Every row, in order (as [`Quads::rows`]).
+    pub fn iter(&self) -> impl Iterator<Item = [Neighbour; 4]> + '_ {
+        self.rows()
+    }
+
+    /// The rows as a list.
+    pub fn to_vec(&self) -> Vec<[Neighbour; 4]> {
+        self.rows().collect()
     }
 
     /// Sets the neighbour across face `k` of `t`.

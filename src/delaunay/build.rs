@@ -7,6 +7,7 @@
 //! extracted tetrahedra). The price is the images in the margin: about `(1 + 2m/lx)(1 + 2m/ly)
 //! (1 + 2m/lz)` times the points, 1.3x to 4x for the boxes of the model.
 
+use super::adjacency::Rows;
 use super::bowyer_watson::{hilbert_index, CloudTriangulation};
 use super::expansion as ex;
 use super::fxhash::FxHashMap;
@@ -626,7 +627,7 @@ fn finish(
         gap,
         positions: f.base[..n].to_vec(),
         shear: f.shear,
-        tets,
+        tets: super::adjacency::Quads::from_rows(tets),
         adjacent,
         edges,
         nbr: std::sync::OnceLock::new(),
@@ -662,11 +663,11 @@ pub(crate) fn neighbours_from_edges(n: usize, edges: &[Edge]) -> (Vec<u32>, Vec<
 }
 
 /// Pairs every face with exactly one other: the adjacency, or why the complex is not closed.
-pub(crate) fn pair_faces(tets: &[[Image; 4]]) -> Result<Vec<[(u32, Offset); 4]>, String> {
+pub(crate) fn pair_faces<T: Rows + ?Sized>(tets: &T) -> Result<Vec<[(u32, Offset); 4]>, String> {
     let mut open: FxHashMap<[Image; 3], (u32, usize, Offset)> = FxHashMap::default();
-    open.reserve(tets.len() * 2);
-    let mut adj = vec![[(u32::MAX, [0i8; 3]); 4]; tets.len()];
-    for (t, v) in tets.iter().enumerate() {
+    open.reserve(tets.count() * 2);
+    let mut adj = vec![[(u32::MAX, [0i8; 3]); 4]; tets.count()];
+    for (t, v) in (0..tets.count()).map(|t| (t, tets.at(t))) {
         for k in 0..4 {
             let (fv, tr) = normalise(FACE[k].map(|m| v[m]));
             let key = sorted(fv);
@@ -698,14 +699,14 @@ pub(crate) fn pair_faces(tets: &[[Image; 4]]) -> Result<Vec<[(u32, Offset); 4]>,
 /// The sorted, deduplicated canonical edges of the tetrahedra: bucketed by their first node (a counting
 /// sort), then each node's few keys (the other node and the packed shift, whose integer order is the
 /// order of `Edge`) sorted and deduplicated. Several times faster than sorting all `6 T` edges at once.
-pub(crate) fn edge_list(tets: &[[Image; 4]]) -> Vec<Edge> {
-    let n = tets
-        .iter()
-        .flat_map(|v| v.iter().map(|x| x.0))
+pub(crate) fn edge_list<T: Rows + ?Sized>(tets: &T) -> Vec<Edge> {
+    let rows = || (0..tets.count()).map(|t| tets.at(t));
+    let n = rows()
+        .flat_map(|v| v.into_iter().map(|x| x.0))
         .max()
         .map_or(0, |m| m as usize + 1);
     let mut start = vec![0u32; n + 1];
-    for v in tets {
+    for v in rows() {
         for i in 0..4 {
             for j in i + 1..4 {
                 start[Edge::between(v[i], v[j]).i as usize + 1] += 1;
@@ -722,7 +723,7 @@ pub(crate) fn edge_list(tets: &[[Image; 4]]) -> Vec<Edge> {
         s.iter()
             .fold(0u64, |a, &x| a << 8 | u64::from((x as u8) ^ 0x80))
     };
-    for v in tets {
+    for v in rows() {
         for i in 0..4 {
             for j in i + 1..4 {
                 let e = Edge::between(v[i], v[j]);

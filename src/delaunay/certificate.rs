@@ -174,7 +174,7 @@ impl Certificate {
             }
             visits += self.fresh.len();
             if 2 * visits < n_t {
-                let dmax = |t: usize| f64::from(up(vertex_max(delta, &tri.tets[t])));
+                let dmax = |t: usize| f64::from(up(vertex_max(delta, tri.tets.tets(t))));
                 let of_hot_nodes = delta
                     .iter()
                     .zip(&self.nmin)
@@ -198,7 +198,7 @@ impl Certificate {
             }
         }
         dm.clear();
-        dm.extend(tri.tets.iter().map(|v| up(vertex_max(delta, v))));
+        dm.extend((0..tri.tets.len()).map(|t| up(vertex_max(delta, tri.tets.tets(t)))));
         let dmax = |t: usize| f64::from(dm[t]);
         for t in 0..n_t {
             self.visit(tri, t, &dmax, out);
@@ -339,11 +339,11 @@ fn displacement(p: Vec3, r: Vec3) -> f64 {
 
 /// The largest displacement `delta` of the vertices of a tetrahedron.
 #[inline]
-fn vertex_max(delta: &[f64], v: &[Image; 4]) -> f64 {
-    delta[v[0].0 as usize]
-        .max(delta[v[1].0 as usize])
-        .max(delta[v[2].0 as usize])
-        .max(delta[v[3].0 as usize])
+fn vertex_max(delta: &[f64], v: [u32; 4]) -> f64 {
+    delta[v[0] as usize]
+        .max(delta[v[1] as usize])
+        .max(delta[v[2] as usize])
+        .max(delta[v[3] as usize])
 }
 
 /// A displacement stored as `f32`, rounded up (so that it reaches a tolerance whenever the exact one
@@ -379,9 +379,9 @@ impl PeriodicDelaunay {
     /// complex).
     pub fn opposite(&self, t: usize, k: usize) -> Option<Image> {
         let (u, sh) = self.adjacent.get(t, k);
-        let face = FACE[k].map(|m| self.tets[t][m]);
+        let face = FACE[k].map(|m| self.tets.get(t, m));
         self.tets
-            .get(u as usize)?
+            .get_row(u as usize)?
             .iter()
             .map(|&(m, o)| (m, [o[0] + sh[0], o[1] + sh[1], o[2] + sh[2]]))
             .find(|x| !face.contains(x))
@@ -434,7 +434,7 @@ impl PeriodicDelaunay {
             .collect();
         // Computed where needed rather than listed (a list was 8 bytes per tetrahedron of the renewal's
         // transient, the steps' memory peak).
-        let dt = |t: usize| vertex_max(&moved, &self.tets[t]);
+        let dt = |t: usize| vertex_max(&moved, self.tets.tets(t));
         let top = TOP_SKIN * self.spacing();
         let mut kept = vec![0u8; m];
         for (t, kept_t) in kept.iter_mut().enumerate() {
@@ -489,7 +489,7 @@ impl PeriodicDelaunay {
                 c.zero.push(t);
                 continue;
             }
-            for &(i, _) in &self.tets[t as usize] {
+            for &(i, _) in &self.tets.row(t as usize) {
                 if let Some(x) = c.nmin.get_mut(i as usize) {
                     *x = x.min(m);
                 }
@@ -560,7 +560,7 @@ impl PeriodicDelaunay {
                 compute(c, &mut faces, false);
             }
             let t = t as usize;
-            let v = self.tets[t];
+            let v = self.tets.row(t);
             // Robust's convention: orient3d(b, a, c, d) > 0 for a positively oriented tetrahedron.
             let rv = [v[1], v[0], v[2], v[3]];
             if !is_kept(t, 4) {
@@ -594,11 +594,11 @@ impl PeriodicDelaunay {
                 let quintuple = match j {
                     Some(j) => {
                         let (far, s) = if ot == t {
-                            (self.tets[u as usize][j], sh)
+                            (self.tets.get(u as usize, j), sh)
                         } else {
-                            (self.tets[t][k], back_shift)
+                            (self.tets.get(t, k), back_shift)
                         };
-                        let v = self.tets[ot];
+                        let v = self.tets.row(ot);
                         let e = (far.0, [far.1[0] + s[0], far.1[1] + s[1], far.1[2] + s[2]]);
                         Some([v[1], v[0], v[2], v[3], e])
                     }
@@ -666,11 +666,11 @@ impl PeriodicDelaunay {
         c.inc_start.clear();
         c.inc_start.resize(n + 1, 0);
         c.zero.clear();
-        for (t, (v, &m)) in self.tets.iter().zip(&c.tmin).enumerate() {
+        for (t, (v, &m)) in self.tets.rows().zip(&c.tmin).enumerate() {
             if m <= 0.0 {
                 c.zero.push(t as u32);
             }
-            for &(i, _) in v {
+            for (i, _) in v {
                 let i = i as usize;
                 if i < n {
                     if m > 0.0 {
@@ -686,8 +686,8 @@ impl PeriodicDelaunay {
         c.inc.clear();
         c.inc.resize(c.inc_start[n] as usize, 0);
         let mut next = c.inc_start.clone();
-        for (t, v) in self.tets.iter().enumerate() {
-            for &(i, _) in v {
+        for (t, v) in self.tets.rows().enumerate() {
+            for (i, _) in v {
                 let i = i as usize;
                 if i < n {
                     c.inc[next[i] as usize] = t as u32;
@@ -731,7 +731,9 @@ impl PeriodicDelaunay {
             }
             slots.extend(c.fresh.iter().copied().filter(|&t| {
                 t < n_t
-                    && self.tets[t as usize]
+                    && self
+                        .tets
+                        .row(t as usize)
                         .iter()
                         .any(|&(i, _)| is_node.get(i as usize) == Some(&true))
             }));
@@ -749,7 +751,7 @@ impl PeriodicDelaunay {
     /// The five points of the in-sphere test of face `k` of `t` (`t` positively oriented in robust's
     /// order, then the vertex across the face), or `None` on an inconsistent complex.
     fn face_quintuple(&self, t: usize, k: usize) -> Option<[Image; 5]> {
-        let v = self.tets[t];
+        let v = self.tets.row(t);
         let e = self.opposite(t, k)?;
         Some([v[1], v[0], v[2], v[3], e])
     }

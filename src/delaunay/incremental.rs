@@ -125,7 +125,7 @@ impl PeriodicDelaunay {
             return Err(Refused("non-finite position"));
         }
         let append = m as usize == self.n;
-        if !append && (m as usize > self.n || self.tets.iter().any(|v| v.iter().any(|x| x.0 == m)))
+        if !append && (m as usize > self.n || self.tets.rows().any(|v| v.iter().any(|x| x.0 == m)))
         {
             return Err(Refused("node index in use"));
         }
@@ -146,7 +146,7 @@ impl PeriodicDelaunay {
         };
         // A tetrahedron in conflict, with q's image in its frame.
         let mut seed = None;
-        for (t, v) in self.tets.iter().enumerate() {
+        for (t, v) in self.tets.rows().enumerate() {
             let q = near(f.coord(v[0]));
             if q.1.iter().any(|&x| i32::from(x).abs() > OFFSET_BOUND) {
                 continue;
@@ -180,12 +180,12 @@ impl PeriodicDelaunay {
                     Some(_) => return Err(Refused("cavity meets two images of a tetrahedron")),
                     None => {}
                 }
-                let w = shifted(self.tets[u as usize], s);
+                let w = shifted(self.tets.row(u as usize), s);
                 if f.insphere_sos([w[1], w[0], w[2], w[3], q]) > 0 {
                     shift[u as usize] = Some(s);
                     cavity.push(u);
                 } else {
-                    let mut new = shifted(self.tets[t as usize], st);
+                    let mut new = shifted(self.tets.row(t as usize), st);
                     new[k] = q;
                     boundary.push((t, k, new, (u, s), [-su[0], -su[1], -su[2]]));
                 }
@@ -207,7 +207,7 @@ impl PeriodicDelaunay {
                 return Err(self.abort(mesh, "flat new tetrahedron"));
             }
             let slot = take_slot(&mut mesh, &mut slots, idx);
-            mesh.tets[slot as usize] = w;
+            mesh.tets.set_row(slot as usize, w);
             mesh.alive[slot as usize] = true;
             let mut a = [(u32::MAX, [0i8; 3]); 4];
             a[k] = (u, su);
@@ -258,10 +258,12 @@ impl PeriodicDelaunay {
     /// triangulation of its link. The node keeps its index, in no tetrahedron, until
     /// [`PeriodicDelaunay::compact_nodes`]. Returns the final indices of the tetrahedra made.
     pub fn remove_node(&mut self, v: u32) -> Result<Vec<u32>, Refused> {
-        let Some(t0) = self.tets.iter().position(|w| w.iter().any(|x| x.0 == v)) else {
+        let Some(t0) = self.tets.rows().position(|w| w.iter().any(|x| x.0 == v)) else {
             return Err(Refused("node in no tetrahedron"));
         };
-        let vi = self.tets[t0]
+        let vi = self
+            .tets
+            .row(t0)
             .iter()
             .copied()
             .find(|x| x.0 == v)
@@ -278,7 +280,7 @@ impl PeriodicDelaunay {
             let t = star[i];
             i += 1;
             let st = shift[t as usize].unwrap_or([0; 3]);
-            let w = shifted(self.tets[t as usize], st);
+            let w = shifted(self.tets.row(t as usize), st);
             let Some(kv) = w.iter().position(|&x| x == vi) else {
                 return Err(Refused("star is not closed around one image"));
             };
@@ -308,7 +310,10 @@ impl PeriodicDelaunay {
         // Link vertices (images in t0's frame).
         let mut verts: Vec<Image> = Vec::new();
         for &t in &star {
-            let w = shifted(self.tets[t as usize], shift[t as usize].unwrap_or([0; 3]));
+            let w = shifted(
+                self.tets.row(t as usize),
+                shift[t as usize].unwrap_or([0; 3]),
+            );
             for x in w {
                 if x != vi && !verts.contains(&x) {
                     verts.push(x);
@@ -365,7 +370,10 @@ impl PeriodicDelaunay {
         let index_of = |x: Image| verts.iter().position(|&y| y == x).map(|i| i as u32);
         let mut link_face: FxHashMap<[u32; 3], usize> = FxHashMap::default();
         for (li, &(t, kv, _, _)) in link.iter().enumerate() {
-            let w = shifted(self.tets[t as usize], shift[t as usize].unwrap_or([0; 3]));
+            let w = shifted(
+                self.tets.row(t as usize),
+                shift[t as usize].unwrap_or([0; 3]),
+            );
             let face = FACE[kv].map(|m| w[m]);
             let Some(ids) = face
                 .iter()
@@ -403,7 +411,10 @@ impl PeriodicDelaunay {
                     // Same side as v: the local tetrahedron's vertex opposite the face and v are on the
                     // same side of the face's plane.
                     let (t, kv, _, _) = link[li];
-                    let w = shifted(self.tets[t as usize], shift[t as usize].unwrap_or([0; 3]));
+                    let w = shifted(
+                        self.tets.row(t as usize),
+                        shift[t as usize].unwrap_or([0; 3]),
+                    );
                     let mut with_x = w;
                     with_x[kv] = local.points[local.verts[lt][k] as usize];
                     if fl.orient3d([with_x[1], with_x[0], with_x[2], with_x[3]]) > 0 {
@@ -461,7 +472,7 @@ impl PeriodicDelaunay {
             if mesh.orient(w) <= 0 {
                 return Err(self.abort(mesh, "flat hole tetrahedron"));
             }
-            mesh.tets[slot as usize] = w;
+            mesh.tets.set_row(slot as usize, w);
             mesh.alive[slot as usize] = true;
             slot_of.insert(lt, slot);
         }
@@ -477,7 +488,14 @@ impl PeriodicDelaunay {
                     }
                     let (t, _, (u, su), back_old) = link[li];
                     a[kout] = (u, su);
-                    match back_entry(&mesh, u, su, mesh.tets[slot as usize], kout, (t, back_old)) {
+                    match back_entry(
+                        &mesh,
+                        u,
+                        su,
+                        mesh.tets.row(slot as usize),
+                        kout,
+                        (t, back_old),
+                    ) {
                         Some(j) => {
                             mesh.save(u);
                             mesh.adj
@@ -521,9 +539,10 @@ impl PeriodicDelaunay {
         {
             return Err(Refused("a dropped node is still in a tetrahedron"));
         }
-        for v in self.tets.iter_mut() {
-            for x in v.iter_mut() {
-                x.0 = index[x.0 as usize];
+        for t in 0..self.tets.len() {
+            for k in 0..4 {
+                let x = self.tets.tet(t, k);
+                self.tets.set_tet(t, k, index[x as usize]);
             }
         }
         for e in self.edges.iter_mut() {

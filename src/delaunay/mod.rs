@@ -284,7 +284,7 @@ pub struct PeriodicDelaunay {
     /// The x and y displacement of one z period ([`shear_of`]).
     pub(crate) shear: [f64; 2],
     /// Positively oriented (`det[b-a, c-a, d-a] > 0`), the smallest image first-offset normalised.
-    pub(crate) tets: Vec<[Image; 4]>,
+    pub(crate) tets: adjacency::Quads,
     /// `adjacent[t][k] = (u, shift)`: the tetrahedron across the face opposite vertex `k` of `t`; adding
     /// `shift` to the offsets of `u` puts it in the frame of `t`.
     pub(crate) adjacent: adjacency::Adjacency,
@@ -354,7 +354,7 @@ impl PeriodicDelaunay {
     /// Tetrahedra, each four images with positive orientation `det[b-a, c-a, d-a] > 0` (equivalently
     /// `robust::orient3d(a, b, c, d) < 0`), in the frame where the vertex of smallest (node, offset)
     /// has offset zero. Each periodic tetrahedron appears once.
-    pub fn tetrahedra(&self) -> &[[Image; 4]] {
+    pub fn tetrahedra(&self) -> &adjacency::Quads {
         &self.tets
     }
 
@@ -411,7 +411,7 @@ impl PeriodicDelaunay {
 
     /// Every (tetrahedron, face) pair with the opposite vertex; each triangle appears twice.
     pub fn faces(&self) -> impl Iterator<Item = TetFace> + '_ {
-        self.tets.iter().enumerate().flat_map(|(t, v)| {
+        self.tets.rows().enumerate().flat_map(|(t, v)| {
             (0..4).map(move |k| TetFace {
                 tet: t,
                 face: k,
@@ -473,14 +473,17 @@ impl PeriodicDelaunay {
             .tets
             .iter()
             .enumerate()
-            .map(|(t, v)| (key(v), t as u32))
+            .map(|(t, v)| (key(&v), t as u32))
             .collect();
         order.sort_unstable();
         let mut new_of = vec![0u32; m];
         for (new, &(_, old)) in order.iter().enumerate() {
             new_of[old as usize] = new as u32;
         }
-        self.tets = order.iter().map(|&(_, t)| self.tets[t as usize]).collect();
+        self.tets = order
+            .iter()
+            .map(|&(_, t)| self.tets.row(t as usize))
+            .collect();
         self.adjacent = adjacency::Adjacency::from_rows(order.iter().map(|&(_, t)| {
             self.adjacent
                 .row(t as usize)

@@ -87,7 +87,7 @@ impl PeriodicDelaunay {
         let mut old_tets: Vec<[Image; 4]> = Vec::new();
         let mut changed: Vec<u32> = Vec::new();
         for &(s, t, _, alive) in &undo.saved {
-            if !alive || mesh.tets[s as usize] != t || !mesh.alive[s as usize] {
+            if !alive || mesh.tets.row(s as usize) != t || !mesh.alive[s as usize] {
                 changed.push(s);
                 if alive {
                     old_tets.push(t);
@@ -104,7 +104,7 @@ impl PeriodicDelaunay {
         holes.sort_unstable();
         let mut renumber: Vec<(u32, u32)> = Vec::new();
         for &h in &holes {
-            while mesh.tets.last().is_some() && !mesh.alive[mesh.tets.len() - 1] {
+            while !mesh.tets.is_empty() && !mesh.alive[mesh.tets.len() - 1] {
                 pop(&mut mesh);
             }
             if h as usize >= mesh.tets.len() {
@@ -116,7 +116,7 @@ impl PeriodicDelaunay {
             renumber.push((last, h));
             pop(&mut mesh);
         }
-        while mesh.tets.last().is_some() && !mesh.alive[mesh.tets.len() - 1] {
+        while !mesh.tets.is_empty() && !mesh.alive[mesh.tets.len() - 1] {
             pop(&mut mesh);
         }
         let len = mesh.tets.len();
@@ -136,8 +136,8 @@ impl PeriodicDelaunay {
         // Normalise the frames of the changed tetrahedra and translate the shifts that refer to them.
         let mut shift_of = vec![[0i8; 3]; changed.len()];
         for (i, &t) in changed.iter().enumerate() {
-            let (nv, a) = normalise(mesh.tets[t as usize]);
-            mesh.tets[t as usize] = nv;
+            let (nv, a) = normalise(mesh.tets.row(t as usize));
+            mesh.tets.set_row(t as usize, nv);
             shift_of[i] = a;
         }
         let a_of = |t: u32| -> Offset { changed.binary_search(&t).map_or([0; 3], |i| shift_of[i]) };
@@ -177,7 +177,8 @@ impl PeriodicDelaunay {
         }
         for v in old_tets
             .iter()
-            .chain(changed.iter().map(|&t| &mesh.tets[t as usize]))
+            .copied()
+            .chain(changed.iter().map(|&t| mesh.tets.row(t as usize)))
         {
             for x in v {
                 dirty[x.0 as usize] = true;
@@ -229,7 +230,7 @@ impl PeriodicDelaunay {
         };
         let mut new_edges: Vec<Edge> = Vec::with_capacity(6 * changed.len());
         for &t in changed {
-            edges_of(&mesh.tets[t as usize], &mut new_edges);
+            edges_of(&mesh.tets.row(t as usize), &mut new_edges);
         }
         new_edges.sort_unstable();
         new_edges.dedup();
@@ -297,7 +298,7 @@ pub(super) fn lawson(mesh: &mut Mesh<'_>, seeds: &[(u32, u8)]) -> Result<usize, 
         if !mesh.alive[t as usize] {
             continue;
         }
-        if mesh.orient(mesh.tets[t as usize]) <= 0 {
+        if mesh.orient(mesh.tets.row(t as usize)) <= 0 {
             return Err(RebuildReason::Inverted);
         }
         for k in 0..4 {
@@ -327,7 +328,8 @@ fn pop(mesh: &mut Mesh<'_>) {
 /// Moves the live tetrahedron `from` into the dead slot `to`, repointing its neighbours.
 fn move_slot(mesh: &mut Mesh<'_>, from: u32, to: u32) {
     let (f, t) = (from as usize, to as usize);
-    mesh.tets[t] = mesh.tets[f];
+    let moved = mesh.tets.row(f);
+    mesh.tets.set_row(t, moved);
     let moved = mesh.adj.row(f);
     mesh.adj.set_row(t, moved);
     mesh.alive[t] = true;

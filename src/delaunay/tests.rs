@@ -731,7 +731,9 @@ fn validate_catches_corruption() {
     bad.tets.pop();
     assert!(bad.validate(&pts).unwrap_err().contains("not shared"));
     let mut bad = t.clone();
-    bad.tets[5].swap(0, 1);
+    let mut v = bad.tets.row(5);
+    v.swap(0, 1);
+    bad.tets.set_row(5, v);
     assert!(bad.validate(&pts).unwrap_err().contains("orient"));
     let mut bad = t.clone();
     bad.edges.pop();
@@ -1180,7 +1182,7 @@ fn jitter(pts: &[Vec3], b: PeriodicBox, amp: f64, rng: &mut ChaCha8Rng) -> Vec<V
 /// the far vertex last), in the order the certificate evaluates them.
 fn certified_predicates(t: &PeriodicDelaunay, c: &Certificate) -> Vec<(usize, usize, Vec<Image>)> {
     let mut out = Vec::new();
-    for (ti, v) in t.tetrahedra().iter().enumerate() {
+    for (ti, v) in t.tetrahedra().rows().enumerate() {
         let rv = [v[1], v[0], v[2], v[3]];
         for k in 0..5 {
             if c.tol[ti][k] == 0.0 {
@@ -1503,7 +1505,7 @@ fn a_renewal_keeps_only_what_the_move_of_the_reference_leaves_sound() {
     );
     let mut f = t.frame(moved.clone());
     let (mut kept, mut computed) = (0, 0);
-    for (ti, v) in t.tetrahedra().iter().enumerate() {
+    for (ti, v) in t.tetrahedra().rows().enumerate() {
         let rv = [v[1], v[0], v[2], v[3]];
         for k in 0..5 {
             let tol = c.tol[ti][k] as f64;
@@ -1549,7 +1551,7 @@ fn certificate_tolerances_are_within_three_orders_of_the_true_margin() {
     let mut f = t.frame(pts.clone());
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     let (mut found, mut close) = (0, 0);
-    for (ti, v) in t.tetrahedra().iter().enumerate() {
+    for (ti, v) in t.tetrahedra().rows().enumerate() {
         let rv = [v[1], v[0], v[2], v[3]];
         let e = t.opposite(ti, 0).unwrap();
         let q = [rv[0], rv[1], rv[2], rv[3], e];
@@ -1861,7 +1863,7 @@ fn a_repaired_certificate_updated_in_place_selects_what_a_recomputed_one_does() 
             // One vertex of a changed tetrahedron, alone, by about that tetrahedron's smallest
             // tolerance: hot through that tetrahedron only (its node minimum must have followed).
             let x = rep.changed[rng.random_range(0..rep.changed.len())] as usize;
-            let (i, _) = t.tetrahedra()[x][rng.random_range(0..4)];
+            let (i, _) = t.tetrahedra().get(x, rng.random_range(0..4));
             let m = (0..5)
                 .map(|k| updated.tol[x][k])
                 .fold(f32::INFINITY, f32::min) as f64;
@@ -1898,7 +1900,7 @@ fn a_repaired_certificate_updated_in_place_selects_what_a_recomputed_one_does() 
         .changed
         .iter()
         .filter(|&&x| x as usize >= n_t0)
-        .flat_map(|&x| t.tetrahedra()[x as usize].map(|v| v.0))
+        .flat_map(|&x| t.tetrahedra().row(x as usize).map(|v| v.0))
         .collect();
     nodes.extend([0, 17, 40]);
     nodes.sort_unstable();
@@ -1945,7 +1947,7 @@ fn side_by_side_tolerances_equal_the_single_ones() {
         let f = t.frame(pts.clone());
         let top = 0.02 * t.spacing();
         let mut qs: Vec<[Image; 5]> = Vec::new();
-        for (ti, v) in t.tetrahedra().iter().enumerate() {
+        for (ti, v) in t.tetrahedra().rows().enumerate() {
             for k in 0..4 {
                 qs.push([v[1], v[0], v[2], v[3], t.opposite(ti, k).unwrap()]);
             }

@@ -186,17 +186,17 @@ impl PeriodicDelaunay {
             f: &f,
             ws: None,
             alive: vec![true; tets.len()],
-            tets,
+            tets: super::adjacency::Quads::from_rows(tets),
             adj: self.adjacent.clone(),
             free: Vec::new(),
             undo: None,
         };
         for v in &mesh.tets {
-            if mesh.orient(*v) <= 0 {
+            if mesh.orient(v) <= 0 {
                 return Err(RebuildReason::Inverted);
             }
         }
-        let vol: f64 = mesh.tets.iter().map(|&v| volume(&f, v)).sum();
+        let vol: f64 = mesh.tets.rows().map(|v| volume(&f, v)).sum();
         let want = self.lx * self.ly * self.lz;
         if !volume_matches(vol, want) {
             return Err(RebuildReason::Inverted);
@@ -242,10 +242,10 @@ impl PeriodicDelaunay {
         let mut index = vec![u32::MAX; mesh.tets.len()];
         let mut tets = Vec::with_capacity(mesh.tets.len());
         let mut moved: Vec<Offset> = Vec::with_capacity(mesh.tets.len());
-        for (t, v) in mesh.tets.iter().enumerate() {
+        for (t, v) in mesh.tets.rows().enumerate() {
             if mesh.alive[t] {
                 index[t] = tets.len() as u32;
-                let (nv, a) = normalise(*v);
+                let (nv, a) = normalise(v);
                 tets.push(nv);
                 moved.push(a);
             }
@@ -264,7 +264,7 @@ impl PeriodicDelaunay {
                 }),
         );
         self.edges = edge_list(&tets);
-        self.tets = tets;
+        self.tets = super::adjacency::Quads::from_rows(tets);
         self.adjacent = adjacent;
         self.invalidate_neighbours();
         self.positions = points.to_vec();
@@ -275,11 +275,11 @@ impl PeriodicDelaunay {
 impl PeriodicDelaunay {
     /// Commits renamed tetrahedra (same connectivity, nodes wrapped): normalises their frames and
     /// renames the edges in place (`s' = s + w_j - w_i`), without recomputing the edge set.
-    fn rename_committed(&mut self, renamed: &[[Image; 4]], wraps: &[[i32; 2]]) {
+    fn rename_committed(&mut self, renamed: &super::adjacency::Quads, wraps: &[[i32; 2]]) {
         let mut moved: Vec<Offset> = Vec::with_capacity(renamed.len());
-        for (t, v) in renamed.iter().enumerate() {
-            let (nv, a) = normalise(*v);
-            self.tets[t] = nv;
+        for (t, v) in renamed.rows().enumerate() {
+            let (nv, a) = normalise(v);
+            self.tets.set_row(t, nv);
             moved.push(a);
         }
         for t in 0..self.adjacent.len() {
@@ -316,7 +316,7 @@ pub(super) struct Mesh<'a> {
     /// When set, the image `(v, o)` of the tetrahedra is the point `f.base[v] + (o - ws[v]) . L` (x, y):
     /// the predicates read the frame through this renaming (see `repair.rs`).
     pub(super) ws: Option<&'a [[i32; 2]]>,
-    pub(super) tets: Vec<[Image; 4]>,
+    pub(super) tets: super::adjacency::Quads,
     pub(super) adj: super::adjacency::Adjacency,
     pub(super) alive: Vec<bool>,
     pub(super) free: Vec<u32>,
@@ -395,7 +395,7 @@ impl Mesh<'_> {
         if i < u.len && !u.stamp[i] {
             u.stamp[i] = true;
             u.saved
-                .push((s, self.tets[i], self.adj.row(i), self.alive[i]));
+                .push((s, self.tets.row(i), self.adj.row(i), self.alive[i]));
         }
     }
 
@@ -403,7 +403,7 @@ impl Mesh<'_> {
     pub(super) fn rollback(&mut self) {
         if let Some(u) = self.undo.take() {
             for &(s, t, a, al) in u.saved.iter().rev() {
-                self.tets[s as usize] = t;
+                self.tets.set_row(s as usize, t);
                 self.adj.set_row(s as usize, a);
                 self.alive[s as usize] = al;
             }
@@ -420,8 +420,8 @@ impl Mesh<'_> {
         if u as usize >= self.tets.len() {
             return None;
         }
-        let v = self.tets[t as usize];
-        let w = shifted(self.tets[u as usize], s);
+        let v = self.tets.row(t as usize);
+        let w = shifted(self.tets.row(u as usize), s);
         let mut ku = None;
         for (m, x) in w.iter().enumerate() {
             if (0..4).all(|j| j == k || v[j] != *x) {
@@ -439,7 +439,7 @@ impl Mesh<'_> {
         let Some((_, _, _, e)) = self.across(t, k) else {
             return Err(RebuildReason::Inverted);
         };
-        let v = self.tets[t as usize].map(|x| self.map(x));
+        let v = self.tets.row(t as usize).map(|x| self.map(x));
         let e = self.map(e);
         let q = [v[1], v[0], v[2], v[3], e];
         let exact = self.f.insphere(q);
@@ -457,7 +457,7 @@ impl Mesh<'_> {
     /// on it (an inconsistent complex).
     pub(super) fn face_entry(&self, x: u32, sigma: Offset, face: [Image; 3]) -> Option<usize> {
         let fx = face.map(|p| minus(p, sigma));
-        (0..4).find(|&j| !fx.contains(&self.tets[x as usize][j]))
+        (0..4).find(|&j| !fx.contains(&self.tets.get(x as usize, j)))
     }
 
     /// Points the neighbour `x` (in whose frame the new tetrahedron's face is `face - sigma`) back at
@@ -480,7 +480,7 @@ impl Mesh<'_> {
         if u == t {
             return None;
         }
-        let tt = self.tets[t as usize];
+        let tt = self.tets.row(t as usize);
         let ms: Vec<usize> = (0..4).filter(|&m| m != k).collect();
         let cand: Vec<[Image; 4]> = ms
             .iter()
@@ -493,7 +493,7 @@ impl Mesh<'_> {
         let o: Vec<i32> = cand.iter().map(|&w| self.orient(w)).collect();
         let at = self.adj.row(t as usize);
         let au = self.adj.row(u as usize);
-        let uu = self.tets[u as usize];
+        let uu = self.tets.row(u as usize);
         // Neighbour of u across its face opposite the vertex X of t (X in t's frame), in t's frame.
         let u_outer = |x: Image| -> Option<(u32, Offset)> {
             let j = uu.iter().position(|&y| y == minus(x, s))?;
@@ -521,7 +521,7 @@ impl Mesh<'_> {
             }
             for (i, &m) in ms.iter().enumerate() {
                 let slot = slots[i];
-                self.tets[slot as usize] = cand[i];
+                self.tets.set_row(slot as usize, cand[i]);
                 self.alive[slot as usize] = true;
                 let mut a = [(u32::MAX, [0i8; 3]); 4];
                 a[m] = outer[i].0;
@@ -564,7 +564,7 @@ impl Mesh<'_> {
         if v == t || v == u {
             return None;
         }
-        let vv = shifted(self.tets[v as usize], sv);
+        let vv = shifted(self.tets.row(v as usize), sv);
         let mut extra = vv
             .iter()
             .filter(|x| !(0..4).any(|j| j != m0 && tt[j] == **x));
@@ -572,7 +572,7 @@ impl Mesh<'_> {
             return None;
         }
         let av = self.adj.row(v as usize);
-        let v_orig = self.tets[v as usize];
+        let v_orig = self.tets.row(v as usize);
         let v_outer = |x: Image| -> Option<(u32, Offset)> {
             let j = v_orig.iter().position(|&y| y == minus(x, sv))?;
             let (w, sigma) = av[j];
@@ -598,7 +598,7 @@ impl Mesh<'_> {
             let m = ms[i];
             let other = ms[keep[1 - n]];
             let slot = slots[n];
-            self.tets[slot as usize] = cand[i];
+            self.tets.set_row(slot as usize, cand[i]);
             let mut a = [(u32::MAX, [0i8; 3]); 4];
             a[m] = outer[n].0;
             a[k] = outer[n].1;
@@ -632,16 +632,16 @@ impl Mesh<'_> {
     /// is positively oriented and no outer neighbour is one of the four.
     fn flip44(&mut self, t: u32, k: usize, m0: usize) -> Option<Vec<u32>> {
         let (u, s, ku, e) = self.across(t, k)?;
-        let tt = self.tets[t as usize];
+        let tt = self.tets.row(t as usize);
         let ab: Vec<usize> = (0..4).filter(|&m| m != k && m != m0).collect();
         let (a, b, c, d) = (tt[ab[0]], tt[ab[1]], tt[m0], tt[k]);
-        let uu = self.tets[u as usize];
+        let uu = self.tets.row(u as usize);
         // v across t's face (a, b, d), with its fourth vertex f.
         let (v, sv) = self.adj.get(t as usize, m0);
         if v == t || v == u || v as usize >= self.tets.len() {
             return None;
         }
-        let vv = shifted(self.tets[v as usize], sv);
+        let vv = shifted(self.tets.row(v as usize), sv);
         let rest: Vec<Image> = vv
             .iter()
             .copied()
@@ -661,7 +661,7 @@ impl Mesh<'_> {
         if [t, u, v].contains(&w) || w as usize >= self.tets.len() {
             return None;
         }
-        let ww = shifted(self.tets[w as usize], sw);
+        let ww = shifted(self.tets.row(w as usize), sw);
         if ![a, b, e, f].iter().all(|x| ww.contains(x)) {
             return None;
         }
@@ -669,7 +669,7 @@ impl Mesh<'_> {
         let olds = [(t, [0, 0, 0]), (u, s), (v, sv), (w, sw)];
         let mut outer: Vec<([Image; 3], (u32, Offset))> = Vec::with_capacity(8);
         for &(x, sx) in &olds {
-            let orig = self.tets[x as usize];
+            let orig = self.tets.row(x as usize);
             let adj = self.adj.row(x as usize);
             for y in [a, b] {
                 let j = orig.iter().position(|&q| q == minus(y, sx))?;
@@ -713,7 +713,7 @@ impl Mesh<'_> {
             self.save(sl);
         }
         for (i, x) in new.iter().enumerate() {
-            self.tets[slots[i] as usize] = *x;
+            self.tets.set_row(slots[i] as usize, *x);
             self.alive[slots[i] as usize] = true;
             self.adj.set_row(slots[i] as usize, adjs[i]);
         }

@@ -76,7 +76,7 @@ pub(crate) fn validate(tri: &PeriodicDelaunay, points: &[Vec3]) -> Result<(), St
     for (t, v) in tets.iter().enumerate() {
         for k in 0..4 {
             let (u, s) = adj[t][k];
-            let w = tets[u as usize];
+            let w = tets.row(u as usize);
             let w = w.map(|(m, o)| (m, [o[0] + s[0], o[1] + s[1], o[2] + s[2]]));
             let face: Vec<Image> = FACE[k].iter().map(|&m| v[m]).collect();
             let Some(ku) = (0..4).find(|&m| !face.contains(&w[m])) else {
@@ -96,7 +96,7 @@ pub(crate) fn validate(tri: &PeriodicDelaunay, points: &[Vec3]) -> Result<(), St
             }
         }
     }
-    let vol: f64 = tets.iter().map(|&v| volume(&f, v)).sum();
+    let vol: f64 = tets.iter().map(|v| volume(&f, v)).sum();
     let want = tri.lx * tri.ly * tri.lz;
     if !volume_matches(vol, want) {
         return Err(format!(
@@ -140,7 +140,7 @@ pub(crate) fn validate(tri: &PeriodicDelaunay, points: &[Vec3]) -> Result<(), St
     check_empty_spheres(&f, tets)
 }
 
-fn check_empty_spheres(f: &Frame, tets: &[[Image; 4]]) -> Result<(), String> {
+fn check_empty_spheres(f: &Frame, tets: &super::adjacency::Quads) -> Result<(), String> {
     let grid = Grid::new(&f.base);
     for (t, v) in tets.iter().enumerate() {
         // Robust's orientation for the insphere sign convention.
