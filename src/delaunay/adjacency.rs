@@ -7,7 +7,7 @@
 //! four `(u32, [i8; 3])`: at 10^5 nodes 72 bytes per node less for each of the two lists). A code names
 //! an offset whose components are each in `-2..=2` (125 codes: in a normalised tetrahedron, and
 //! between two of them, that is every offset but in the smallest boxes); any other offset is kept
-//! exactly in a side table under the code [`WIDE`], so there is no range limit and no error path.
+//! exactly in a side table under the code 255, so there is no range limit and no error path.
 //! Reads and writes go through [`Quads::get`], [`Quads::set`] and the whole-row forms.
 
 use super::fxhash::FxHashMap;
