@@ -70,7 +70,7 @@ impl FromIterator<[Neighbour; 4]> for Quads {
     }
 }
 
-/// A list of tetrahedra read by row: [`Quads`] or a plain slice of them.
+/// A list of tetrahedra read by row: [`Quads`] or a `Vec` of rows.
 pub trait Rows {
     /// The number of rows.
     fn count(&self) -> usize;
@@ -87,15 +87,6 @@ impl Rows for Quads {
     }
 }
 
-impl Rows for [[Neighbour; 4]] {
-    fn count(&self) -> usize {
-        self.len()
-    }
-    fn at(&self, t: usize) -> [Neighbour; 4] {
-        self[t]
-    }
-}
-
 impl Rows for Vec<[Neighbour; 4]> {
     fn count(&self) -> usize {
         self.len()
@@ -107,11 +98,34 @@ impl Rows for Vec<[Neighbour; 4]> {
 
 impl<'a> IntoIterator for &'a Quads {
     type Item = [Neighbour; 4];
-    type IntoIter = Box<dyn Iterator<Item = [Neighbour; 4]> + 'a>;
-    fn into_iter(self) -> Self::IntoIter {
-        Box::new(self.rows())
+    type IntoIter = RowsIter<'a>;
+    fn into_iter(self) -> RowsIter<'a> {
+        self.rows()
     }
 }
+
+/// The rows of a [`Quads`], in order.
+#[derive(Clone, Debug)]
+pub struct RowsIter<'a> {
+    q: &'a Quads,
+    t: usize,
+}
+
+impl Iterator for RowsIter<'_> {
+    type Item = [Neighbour; 4];
+    #[inline]
+    fn next(&mut self) -> Option<[Neighbour; 4]> {
+        let r = self.q.get_row(self.t)?;
+        self.t += 1;
+        Some(r)
+    }
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        let left = self.q.len().saturating_sub(self.t);
+        (left, Some(left))
+    }
+}
+
+impl ExactSizeIterator for RowsIter<'_> {}
 
 impl Quads {
     /// The rows `rows`, in order.
@@ -191,12 +205,12 @@ impl Quads {
     }
 
     /// Every row, in order.
-    pub fn rows(&self) -> impl Iterator<Item = [Neighbour; 4]> + '_ {
-        (0..self.len()).map(|t| self.row(t))
+    pub fn rows(&self) -> RowsIter<'_> {
+        RowsIter { q: self, t: 0 }
     }
 
     /// Every row, in order (as [`Quads::rows`]).
-    pub fn iter(&self) -> impl Iterator<Item = [Neighbour; 4]> + '_ {
+    pub fn iter(&self) -> RowsIter<'_> {
         self.rows()
     }
 
