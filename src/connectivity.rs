@@ -676,8 +676,8 @@ impl Connectivity {
     fn mark_vertices(&self, tets: &[u32], mark: &mut [bool], among: Option<&[bool]>) -> usize {
         let mut added = 0;
         for &t in tets {
-            for im in self.tri.tetrahedra().row(t as usize) {
-                let i = im.0 as usize;
+            for i in self.tri.tetrahedra().tets(t as usize) {
+                let i = i as usize;
                 if !mark[i] && among.map_or(true, |a| a[i]) {
                     mark[i] = true;
                     added += 1;

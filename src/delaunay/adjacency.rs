@@ -204,6 +204,12 @@ impl Quads {
         (t < self.len()).then(|| self.row(t))
     }
 
+    /// The first entries (nodes, or neighbour tetrahedra) of every row, in order, without decoding
+    /// the offsets (for the readers that need the nodes only).
+    pub fn nodes(&self) -> impl Iterator<Item = [u32; 4]> + '_ {
+        self.tet.iter().copied()
+    }
+
     /// Every row, in order.
     pub fn rows(&self) -> RowsIter<'_> {
         RowsIter { q: self, t: 0 }

@@ -489,7 +489,7 @@ impl PeriodicDelaunay {
                 c.zero.push(t);
                 continue;
             }
-            for &(i, _) in &self.tets.row(t as usize) {
+            for i in self.tets.tets(t as usize) {
                 if let Some(x) = c.nmin.get_mut(i as usize) {
                     *x = x.min(m);
                 }
@@ -666,11 +666,11 @@ impl PeriodicDelaunay {
         c.inc_start.clear();
         c.inc_start.resize(n + 1, 0);
         c.zero.clear();
-        for (t, (v, &m)) in self.tets.rows().zip(&c.tmin).enumerate() {
+        for (t, (v, &m)) in self.tets.nodes().zip(&c.tmin).enumerate() {
             if m <= 0.0 {
                 c.zero.push(t as u32);
             }
-            for (i, _) in v {
+            for i in v {
                 let i = i as usize;
                 if i < n {
                     if m > 0.0 {
@@ -686,8 +686,8 @@ impl PeriodicDelaunay {
         c.inc.clear();
         c.inc.resize(c.inc_start[n] as usize, 0);
         let mut next = c.inc_start.clone();
-        for (t, v) in self.tets.rows().enumerate() {
-            for (i, _) in v {
+        for (t, v) in self.tets.nodes().enumerate() {
+            for i in v {
                 let i = i as usize;
                 if i < n {
                     c.inc[next[i] as usize] = t as u32;

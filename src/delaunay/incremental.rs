@@ -534,8 +534,8 @@ impl PeriodicDelaunay {
         }
         if self
             .tets
-            .iter()
-            .any(|v| v.iter().any(|x| index[x.0 as usize] == u32::MAX))
+            .nodes()
+            .any(|v| v.iter().any(|&x| index[x as usize] == u32::MAX))
         {
             return Err(Refused("a dropped node is still in a tetrahedron"));
         }

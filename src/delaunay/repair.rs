@@ -177,11 +177,11 @@ impl PeriodicDelaunay {
         }
         for v in old_tets
             .iter()
-            .copied()
-            .chain(changed.iter().map(|&t| mesh.tets.row(t as usize)))
+            .map(|v| v.map(|x| x.0))
+            .chain(changed.iter().map(|&t| mesh.tets.tets(t as usize)))
         {
             for x in v {
-                dirty[x.0 as usize] = true;
+                dirty[x as usize] = true;
             }
         }
         let mut fresh: Vec<Edge> = Vec::new();
