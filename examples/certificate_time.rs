@@ -23,7 +23,7 @@ fn main() {
             let c = tri.certificate(reference.clone());
             best = best.min(t0.elapsed().as_secs_f64());
             hash = c.tol.iter().flatten().fold(0xcbf2_9ce4_8422_2325, |h, x| {
-                (h ^ x.to_bits() as u64).wrapping_mul(0x0100_0000_01b3)
+                (h ^ x.get().to_bits() as u64).wrapping_mul(0x0100_0000_01b3)
             });
         }
         println!(

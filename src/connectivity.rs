@@ -13,7 +13,7 @@
 use crate::delaunay::certificate::{unselected, MAX_SELECTABLE};
 use crate::delaunay::predicates::{moved_image, Frame};
 use crate::delaunay::{
-    Certificate, DelaunayError, Image, Options, PeriodicDelaunay, Scan, UpdateOutcome, FACE,
+    Certificate, DelaunayError, Image, Options, PeriodicDelaunay, Scan, Tol, UpdateOutcome, FACE,
 };
 use crate::error::{Error, Result};
 use crate::geometry::{PeriodicBox, PeriodicEdge, PeriodicTriangle, Shift, Vec3};
@@ -41,7 +41,7 @@ pub struct Connectivity {
     /// (`None` until the first check; see `delaunay::certificate`).
     cert: Option<Certificate>,
     /// Scratch of the check: node displacements, their maxima per tetrahedron, the selected predicates.
-    scratch: (Vec<f64>, Vec<f32>, Vec<u32>),
+    scratch: (Vec<f64>, Vec<Tol>, Vec<u32>),
     /// Counters of the checks made (diagnostics and benchmarks).
     stats: CheckStats,
     /// The triangulation of the cells alone (parameter `cell_triangulation`), when on.
@@ -292,6 +292,34 @@ fn geometry_error(e: DelaunayError) -> Error {
 }
 
 impl Connectivity {
+    /// Records the heap arrays (see [`crate::memory`]).
+    pub(crate) fn heap(&self, p: &mut crate::memory::HeapParts) {
+        p.within("tri", |p| self.tri.heap(p));
+        p.vec("wrap_shift", &self.wrap_shift);
+        p.vec("tri_surface", &self.tri_surface);
+        p.vec("sides", &self.sides);
+        p.vec("sides_kinds", &self.sides_kinds);
+        p.vec("edges", &self.edges);
+        p.vec("surface", &self.surface);
+        p.vec("frame.base", &self.frame.base);
+        if let Some(c) = &self.cert {
+            p.within("cert", |p| c.heap(p));
+        }
+        p.vec("scratch.delta", &self.scratch.0);
+        p.vec("scratch.dm", &self.scratch.1);
+        p.vec("scratch.items", &self.scratch.2);
+        p.vec("renewed_at[0]", &self.renewed_at[0]);
+        p.vec("renewed_at[1]", &self.renewed_at[1]);
+        if let Some(c) = &self.cells {
+            p.within("cells", |p| {
+                c.conn.heap(p);
+                p.vec("index", &c.index);
+                p.vec("pos", &c.pos);
+                p.vec("kinds", &c.kinds);
+            });
+        }
+    }
+
     /// Triangulates `pos` (any frame: wrapped internally) and extracts the edges and `S^E`.
     pub fn build(
         pos: &[Vec3],

@@ -20,6 +20,7 @@ pub mod host;
 pub mod integrate;
 pub mod io;
 pub mod lifecycle;
+pub mod memory;
 pub mod mechanics;
 pub mod model;
 pub mod params;

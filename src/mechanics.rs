@@ -54,6 +54,18 @@ struct SpringCache {
 }
 
 impl Workspace {
+    /// Records the heap arrays (see [`crate::memory`]).
+    pub(crate) fn heap(&self, p: &mut crate::memory::HeapParts) {
+        p.vec("rest", &self.rest);
+        p.vec("g", &self.g);
+        p.vec("area", &self.area);
+        p.vec("coef", &self.coef);
+        if let Some(c) = &self.springs {
+            p.vec("springs.kinds", &c.kinds);
+            p.within("springs.plan", |p| c.plan.heap(p));
+        }
+    }
+
     /// Sizes the buffers for the tissue and fills the rest lengths of its edges.
     fn prepare(&mut self, t: &Tissue, conn: &Connectivity) {
         let n = t.len();

@@ -68,6 +68,22 @@ impl std::fmt::Debug for Model {
 }
 
 impl Model {
+    /// What the model keeps on the heap, array by array: each array's capacity times its element's
+    /// size (see [`crate::memory`]).
+    #[doc(hidden)]
+    pub fn heap_parts(&self) -> crate::memory::HeapParts {
+        let mut p = crate::memory::HeapParts::default();
+        p.within("tissue", |p| self.tissue.heap(p));
+        p.within("conn", |p| self.conn.heap(p));
+        p.within("ws", |p| self.ws.heap(p));
+        p.vec("force_buf", &self.force_buf);
+        p.vec("user_buf", &self.user_buf);
+        p.vec("pos_buf", &self.pos_buf);
+        p.within("rk", |p| self.rk.heap(p));
+        p.within("mixed_edges", |p| self.mixed_edges.heap(p));
+        p
+    }
+
     /// Builds the connectivity of `tissue`.
     pub fn new(tissue: Tissue) -> Result<Model> {
         let conn = Self::connect(&tissue)?;

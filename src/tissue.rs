@@ -220,6 +220,19 @@ pub(crate) fn check_box(lx: f64, ly: f64) -> Result<PeriodicBox> {
 }
 
 impl Tissue {
+    /// Records the heap arrays (see [`crate::memory`]).
+    pub(crate) fn heap(&self, p: &mut crate::memory::HeapParts) {
+        p.vec("pos", &self.pos);
+        p.vec("kind", &self.kind);
+        p.vec("id", &self.id);
+        p.vec("state", &self.state);
+        p.vec("age", &self.age);
+        p.vec("apoptosis_start", &self.apoptosis_start);
+        p.vec("sister", &self.sister);
+        p.vec("cycle", &self.cycle);
+        p.vec("progress", &self.progress);
+    }
+
     /// A tissue of arbitrary nodes: `pos` inside the box `[0, lx) x [0, ly)` (z free), one kind each.
     /// Ids are the indices `0..n`. `seed` starts the tissue's random stream (ChaCha8).
     pub fn new(

@@ -6,7 +6,8 @@
 //! ```
 //! `--only` runs one section: `forces`, `triangulation`, `step`, `host` (the host-owned mode against
 //! `Model::step`), `relaxation`, `scale` (flat sheets from 10^2 to 10^6 nodes: cost per node-step by stage,
-//! memory per node) or `scenes` (the paper's whole scenes, ~20 minutes: only with `--only scenes`).
+//! memory per node), `memory` (what the 10^5-node sheet's model keeps on the heap, array by array) or
+//! `scenes` (the paper's whole scenes, ~20 minutes: only with `--only scenes`).
 //! Default run: under about 3 minutes on one core; `--quick` is a 20 s smoke run (fewer repetitions and
 //! steps, a shorter relaxation, 10^4 instead of 10^5 nodes for the sheet and the random points). Times are medians of repeated runs unless a line says otherwise.
 
@@ -27,16 +28,17 @@ use epithelium::{new_lattice, Kind, LatticeSize, Model, Params, PeriodicBox, Vec
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-const USAGE: &str = "usage: epi-bench [--quick] [--only forces|triangulation|step|host|relaxation]";
+const USAGE: &str = "usage: epi-bench [--quick] [--only forces|triangulation|step|host|relaxation|scale|memory|scenes]";
 
 /// The sections, in the order of a full run.
-const SECTIONS: [&str; 7] = [
+const SECTIONS: [&str; 8] = [
     "forces",
     "triangulation",
     "step",
     "host",
     "relaxation",
     "scale",
+    "memory",
     "scenes",
 ];
 
@@ -685,6 +687,36 @@ fn scale_row(nx: u32, ny: u32) -> Result<(), String> {
     Ok(())
 }
 
+/// What the model of the scale section's sheet (`[140,142,3,1]`, 99,400 nodes; `[44,46,3,1]` in the
+/// smoke run) keeps on the heap after its 12 steps, array by array (`Model::heap_parts`: capacity times
+/// element size), per node: where the memory per node of the scale section goes, but for the
+/// allocator's overhead and a step's transients.
+fn bench_memory(b: &Budget) -> Result<(), String> {
+    let s = if b.large {
+        size(140, 142, 3, 1)
+    } else {
+        size(44, 46, 3, 1)
+    };
+    let t =
+        new_lattice(s, [SCALE_PERTURBATION; 3], Params::default(), 1).map_err(|e| e.to_string())?;
+    let mut m = Model::new(t).map_err(|e| e.to_string())?;
+    m.step(12).map_err(|e| e.to_string())?;
+    let n = m.len() as f64;
+    let heap = m.heap_parts();
+    println!(
+        "memory: the model of {} ({} nodes) after 12 steps, heap bytes per node by array",
+        fmt_size(&s),
+        m.len()
+    );
+    let mut parts: Vec<&(String, usize)> = heap.parts.iter().filter(|p| p.1 > 0).collect();
+    parts.sort_by(|a, b| b.1.cmp(&a.1).then_with(|| a.0.cmp(&b.0)));
+    for (name, bytes) in parts {
+        println!("  {:<32} {:>8.1}", name, *bytes as f64 / n);
+    }
+    println!("  {:<32} {:>8.1}", "total", heap.total() as f64 / n);
+    Ok(())
+}
+
 const RENEWING: &str = include_str!("../../scenes/renewing.toml");
 
 /// The whole scenes of the paper, one realisation each, as `epithelium run` steps them (sampled, no
@@ -855,6 +887,9 @@ fn main() -> ExitCode {
         }
         if on("scale") {
             bench_scale(&b)?;
+        }
+        if on("memory") {
+            bench_memory(&b)?;
         }
         // The whole scenes take ~20 minutes: only when asked for.
         if only.as_deref() == Some("scenes") {

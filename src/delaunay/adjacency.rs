@@ -128,6 +128,16 @@ impl Iterator for RowsIter<'_> {
 impl ExactSizeIterator for RowsIter<'_> {}
 
 impl Quads {
+    /// Records the heap arrays (see [`crate::memory`]).
+    pub(crate) fn heap(&self, p: &mut crate::memory::HeapParts) {
+        p.vec("nodes", &self.tet);
+        p.vec("codes", &self.code);
+        p.bytes(
+            "wide",
+            self.wide.capacity() * (std::mem::size_of::<((u32, u8), Offset)>() + 1),
+        );
+    }
+
     /// The rows `rows`, in order.
     pub fn from_rows(rows: impl IntoIterator<Item = [Neighbour; 4]>) -> Quads {
         let rows = rows.into_iter();

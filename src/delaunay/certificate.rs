@@ -39,14 +39,14 @@ pub struct Certificate {
     /// `tol[t][k]`: how far (each coordinate) every point may move from its reference without face `k`
     /// of tetrahedron `t` ceasing to be locally Delaunay (the same from both of its tetrahedra);
     /// `tol[t][4]` the same for its positive orientation. 0 when not certified at all (degenerate).
-    pub tol: Vec<[f32; 5]>,
+    pub tol: Vec<[Tol; 5]>,
     /// `tmin[t]`: the smallest of `tol[t]` and of its neighbours' tolerances of their faces with `t`.
-    tmin: Vec<f32>,
+    tmin: Vec<Tol>,
     /// `nmin[i]`: the smallest `tmin` of the tetrahedra with node `i` as a vertex, but for those with a
     /// degenerate predicate (`tmin = 0`, listed in `zero`: they reach their `tmin` whatever the motion).
     /// While every node's displacement is below its `nmin` and `zero` is empty, no tetrahedron reaches
     /// its `tmin` and nothing is selected.
-    nmin: Vec<f32>,
+    nmin: Vec<Tol>,
     /// The tetrahedra with `tmin = 0`.
     zero: Vec<u32>,
     /// The tetrahedra with node `i` as a vertex: `inc[inc_start[i]..inc_start[i + 1]]`.
@@ -76,6 +76,18 @@ pub enum Scan {
 }
 
 impl Certificate {
+    /// Records the heap arrays (see [`crate::memory`]).
+    pub(crate) fn heap(&self, p: &mut crate::memory::HeapParts) {
+        p.vec("reference", &self.reference);
+        p.vec("tol", &self.tol);
+        p.vec("tmin", &self.tmin);
+        p.vec("nmin", &self.nmin);
+        p.vec("zero", &self.zero);
+        p.vec("inc_start", &self.inc_start);
+        p.vec("inc", &self.inc);
+        p.vec("fresh", &self.fresh);
+    }
+
     /// The nodes whose displacement `delta` (as [`Certificate::select`] leaves it) reaches the smallest
     /// tolerance of their tetrahedra (the hot nodes: the only ones that make a selection look at a
     /// tetrahedron), and how many vertex slots of tetrahedra they have together; `None` when `delta`
@@ -87,7 +99,7 @@ impl Certificate {
         let mut hot = Vec::new();
         let mut slots = 0;
         for (i, (&d, &m)) in delta.iter().zip(&self.nmin).enumerate() {
-            if d >= m as f64 {
+            if Tol::up(d) >= m {
                 hot.push(i as u32);
                 slots += (self.inc_start[i + 1] - self.inc_start[i]) as usize;
             }
@@ -103,7 +115,7 @@ impl Certificate {
     /// `delta_i` node `i`'s displacement (max norm, plus a relative `1e-6` for the rounding of
     /// `current`), the orientation of `t` is tested when `max_{i in t} delta_i >= tol`, a face when the
     /// same maximum over both of its tetrahedra is (a superset of its five points). Degenerate predicates
-    /// (`tol = 0`) are always tested; the displacements are compared rounded up to `f32`, as the
+    /// (`tol = 0`) are always tested; the displacements are compared rounded up to a [`Tol`], as the
     /// tolerances are stored (rounded down). `delta` and `dm` are scratch. Returns how many nodes moved beyond
     /// the top skin, which tetrahedra were looked at, and how many (with repeats, for `Local`: the
     /// vertex slots of the nodes that moved).
@@ -117,7 +129,7 @@ impl Certificate {
         tri: &PeriodicDelaunay,
         current: impl Fn(usize) -> Vec3,
         delta: &mut Vec<f64>,
-        dm: &mut Vec<f32>,
+        dm: &mut Vec<Tol>,
         out: &mut Vec<u32>,
     ) -> Option<(usize, Scan, usize)> {
         self.select_scan(tri, current, delta, dm, out, true)
@@ -130,7 +142,7 @@ impl Certificate {
         tri: &PeriodicDelaunay,
         current: impl Fn(usize) -> Vec3,
         delta: &mut Vec<f64>,
-        dm: &mut Vec<f32>,
+        dm: &mut Vec<Tol>,
         out: &mut Vec<u32>,
         local: bool,
     ) -> Option<(usize, Scan, usize)> {
@@ -160,10 +172,10 @@ impl Certificate {
             let mut visits = self
                 .zero
                 .iter()
-                .filter(|&&t| (t as usize) < n_t && self.tmin[t as usize] <= 0.0)
+                .filter(|&&t| (t as usize) < n_t && self.tmin[t as usize] == Tol::ZERO)
                 .count();
             for (i, (&d, &m)) in delta.iter().zip(&self.nmin).enumerate() {
-                if d >= m as f64 {
+                if Tol::up(d) >= m {
                     visits += (self.inc_start[i + 1] - self.inc_start[i]) as usize;
                 }
             }
@@ -174,23 +186,23 @@ impl Certificate {
             }
             visits += self.fresh.len();
             if 2 * visits < n_t {
-                let dmax = |t: usize| f64::from(up(vertex_max(delta, tri.tets.tets(t))));
+                let dmax = |t: usize| f64::from(Tol::up(vertex_max(delta, tri.tets.tets(t))));
                 let of_hot_nodes = delta
                     .iter()
                     .zip(&self.nmin)
                     .enumerate()
-                    .filter(|(_, (&d, &m))| d >= m as f64)
+                    .filter(|(_, (&d, &m))| Tol::up(d) >= m)
                     .flat_map(|(i, _)| {
                         &self.inc[self.inc_start[i] as usize..self.inc_start[i + 1] as usize]
                     });
                 // `dm` marks the tetrahedra already looked at.
                 dm.clear();
-                dm.resize(n_t, 0.0);
+                dm.resize(n_t, Tol::ZERO);
                 for &t in self.zero.iter().chain(of_hot_nodes).chain(&self.fresh) {
                     let t = t as usize;
                     // Entries of slots a repair emptied are skipped.
-                    if t < n_t && dm[t] == 0.0 {
-                        dm[t] = 1.0;
+                    if t < n_t && dm[t] == Tol::ZERO {
+                        dm[t] = Tol::up(1.0);
                         self.visit(tri, t, &dmax, out);
                     }
                 }
@@ -198,7 +210,7 @@ impl Certificate {
             }
         }
         dm.clear();
-        dm.extend((0..tri.tets.len()).map(|t| up(vertex_max(delta, tri.tets.tets(t)))));
+        dm.extend((0..tri.tets.len()).map(|t| Tol::up(vertex_max(delta, tri.tets.tets(t)))));
         let dmax = |t: usize| f64::from(dm[t]);
         for t in 0..n_t {
             self.visit(tri, t, &dmax, out);
@@ -220,7 +232,7 @@ impl Certificate {
         out: &mut Vec<u32>,
     ) {
         let n_t = self.tol.len();
-        let hot = |t: usize, d: f64| d >= self.tmin[t] as f64;
+        let hot = |t: usize, d: f64| d >= f64::from(self.tmin[t]);
         let d = dmax(t);
         if !hot(t, d) {
             return;
@@ -236,7 +248,7 @@ impl Certificate {
             }
             let du = dmax(u);
             if u >= t {
-                if d.max(du) >= lk as f64 {
+                if d.max(du) >= f64::from(lk) {
                     out.push(selected(t as u32, k as u8));
                 }
             } else if !hot(u, du) {
@@ -245,7 +257,7 @@ impl Certificate {
                 let back = (t as u32, [-sh[0], -sh[1], -sh[2]]);
                 match (0..4).find(|&j| tri.adjacent.get(u, j) == back) {
                     Some(j) => {
-                        if d.max(du) >= self.tol[u][j] as f64 {
+                        if d.max(du) >= f64::from(self.tol[u][j]) {
                             out.push(selected(u as u32, j as u8));
                         }
                     }
@@ -258,7 +270,7 @@ impl Certificate {
                 }
             }
         }
-        if d >= l[4] as f64 {
+        if d >= f64::from(l[4]) {
             out.push(selected(t as u32, 4));
         }
     }
@@ -346,26 +358,65 @@ fn vertex_max(delta: &[f64], v: [u32; 4]) -> f64 {
         .max(delta[v[3] as usize])
 }
 
-/// A displacement stored as `f32`, rounded up (so that it reaches a tolerance whenever the exact one
-/// does; the selection compares it with the `f32` tolerances either way: the per-tetrahedron maxima of
-/// a full scan take 4 bytes each, not 8); infinite beyond `f32`'s range.
-#[inline]
-fn up(x: f64) -> f32 {
-    let f = x as f32;
-    if (f as f64) < x {
-        f32::from_bits(f.to_bits() + 1)
-    } else {
-        f
+/// A tolerance, or a tetrahedron's largest displacement, in 16 bits: the upper half of an `f32`
+/// (bfloat16: `f32`'s range, 8 significant bits), rounded down for a tolerance ([`Tol::down`]) and up
+/// for a displacement ([`Tol::up`]), so that a displacement reaches a stored tolerance whenever the
+/// exact one reaches the exact tolerance: a selection only tests more (each side gives up less than
+/// 0.8% of its value; the selected predicates are tested exactly either way, so the triangulation is
+/// the same). At 10^5 nodes the tolerances, the `tmin` and a full scan's maxima take 84 bytes per node
+/// less than in `f32`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord)]
+pub struct Tol(u16);
+
+impl Tol {
+    /// 0: not certified (degenerate), or not looked at.
+    pub(crate) const ZERO: Tol = Tol(0);
+    /// Infinity: above every finite `Tol`.
+    pub(crate) const INFINITY: Tol = Tol(0x7f80);
+
+    /// The largest `Tol` at most `x >= 0` (0 for a negative `x` or NaN).
+    #[inline]
+    pub fn down(x: f64) -> Tol {
+        let f = x as f32;
+        let f = if f as f64 > x {
+            f32::from_bits(f.to_bits().wrapping_sub(1))
+        } else {
+            f
+        };
+        if f.is_nan() || f <= 0.0 {
+            Tol::ZERO
+        } else {
+            Tol((f.to_bits() >> 16) as u16)
+        }
+    }
+
+    /// The smallest `Tol` at least `x >= 0` (infinite beyond `f32`'s range, and for NaN).
+    #[inline]
+    pub fn up(x: f64) -> Tol {
+        if x.is_nan() {
+            return Tol::INFINITY;
+        }
+        let f = x.max(0.0) as f32;
+        let f = if (f as f64) < x {
+            f32::from_bits(f.to_bits() + 1)
+        } else {
+            f
+        };
+        let b = f.to_bits();
+        Tol(((b >> 16) + u32::from(b & 0xffff != 0)) as u16)
+    }
+
+    /// The value.
+    #[inline]
+    pub fn get(self) -> f32 {
+        f32::from_bits(u32::from(self.0) << 16)
     }
 }
 
-/// A tolerance stored as `f32`, rounded down.
-fn down(x: f64) -> f32 {
-    let f = x as f32;
-    if f as f64 > x {
-        f32::from_bits(f.to_bits() - 1).max(0.0)
-    } else {
-        f
+impl From<Tol> for f64 {
+    #[inline]
+    fn from(t: Tol) -> f64 {
+        f64::from(t.get())
     }
 }
 
@@ -394,8 +445,8 @@ impl PeriodicDelaunay {
         let mut c = Certificate {
             reference,
             top: TOP_SKIN * self.spacing(),
-            tol: vec![[0.0; 5]; self.tets.len()],
-            tmin: vec![0.0; self.tets.len()],
+            tol: vec![[Tol::ZERO; 5]; self.tets.len()],
+            tmin: vec![Tol::ZERO; self.tets.len()],
             nmin: Vec::new(),
             zero: Vec::new(),
             inc_start: Vec::new(),
@@ -448,10 +499,10 @@ impl PeriodicDelaunay {
                         _ => f64::INFINITY,
                     }
                 };
-                let tol = c.tol[t][k] as f64;
+                let tol = f64::from(c.tol[t][k]);
                 if tol > 0.0 && d <= KEEP_SHARE * tol {
                     // `tol - d` rounded down: the difference's rounding is below 1e-15 of it.
-                    c.tol[t][k] = down(((tol - d) * (1.0 - 1e-12)).min(top));
+                    c.tol[t][k] = Tol::down(((tol - d) * (1.0 - 1e-12)).min(top));
                     *kept_t |= 1 << k;
                 }
             }
@@ -485,13 +536,13 @@ impl PeriodicDelaunay {
         c.fresh.extend_from_slice(slots);
         for t in touched {
             let m = c.tmin[t as usize];
-            if m <= 0.0 {
+            if m == Tol::ZERO {
                 c.zero.push(t);
                 continue;
             }
             for i in self.tets.tets(t as usize) {
                 if let Some(x) = c.nmin.get_mut(i as usize) {
-                    *x = x.min(m);
+                    *x = (*x).min(m);
                 }
             }
         }
@@ -510,8 +561,8 @@ impl PeriodicDelaunay {
     ) -> Vec<u32> {
         let count = slots.len(self.tets.len());
         let is_kept = |t: usize, k: usize| kept.is_some_and(|m| m[t] & (1 << k) != 0);
-        c.tol.resize(self.tets.len(), [0.0; 5]);
-        c.tmin.resize(self.tets.len(), 0.0);
+        c.tol.resize(self.tets.len(), [Tol::ZERO; 5]);
+        c.tmin.resize(self.tets.len(), Tol::ZERO);
         let frame = self.frame(std::mem::take(&mut c.reference));
         let top = c.top;
         // A face between two slots is written by the later one (its value overwrites the earlier's):
@@ -527,8 +578,8 @@ impl PeriodicDelaunay {
         const JOBS: usize = 4096;
         let write = |c: &mut Certificate, x: Option<(i32, f64)>, at: (u32, u8), back| {
             let x = match x {
-                Some((-1, x)) => down(x),
-                _ => 0.0,
+                Some((-1, x)) => Tol::down(x),
+                _ => Tol::ZERO,
             };
             c.tol[at.0 as usize][at.1 as usize] = x;
             if let Some((u, j)) = back {
@@ -565,8 +616,8 @@ impl PeriodicDelaunay {
             let rv = [v[1], v[0], v[2], v[3]];
             if !is_kept(t, 4) {
                 c.tol[t][4] = match frame.orient3d_tolerance(rv, top) {
-                    Some((1, x)) => down(x),
-                    _ => 0.0,
+                    Some((1, x)) => Tol::down(x),
+                    _ => Tol::ZERO,
                 };
             }
             for k in 0..4 {
@@ -607,9 +658,9 @@ impl PeriodicDelaunay {
                 match quintuple {
                     Some(q) => faces.push((q, (t as u32, k as u8), back)),
                     None => {
-                        c.tol[t][k] = 0.0;
+                        c.tol[t][k] = Tol::ZERO;
                         if let Some((u, j)) = back {
-                            c.tol[u as usize][j as usize] = 0.0;
+                            c.tol[u as usize][j as usize] = Tol::ZERO;
                         }
                     }
                 }
@@ -662,18 +713,18 @@ impl PeriodicDelaunay {
         c.fresh.clear();
         let n = c.reference.len();
         c.nmin.clear();
-        c.nmin.resize(n, f32::INFINITY);
+        c.nmin.resize(n, Tol::INFINITY);
         c.inc_start.clear();
         c.inc_start.resize(n + 1, 0);
         c.zero.clear();
         for (t, (v, &m)) in self.tets.nodes().zip(&c.tmin).enumerate() {
-            if m <= 0.0 {
+            if m == Tol::ZERO {
                 c.zero.push(t as u32);
             }
             for i in v {
                 let i = i as usize;
                 if i < n {
-                    if m > 0.0 {
+                    if m > Tol::ZERO {
                         c.nmin[i] = c.nmin[i].min(m);
                     }
                     c.inc_start[i + 1] += 1;
@@ -758,8 +809,8 @@ impl PeriodicDelaunay {
 
     /// The smallest tolerance of tetrahedron `t`'s orientation and faces, each face's from both sides
     /// (the same on a consistent complex).
-    fn tmin_of(&self, c: &Certificate, t: usize) -> f32 {
-        let mut m = c.tol[t].iter().fold(f32::INFINITY, |m, &x| m.min(x));
+    fn tmin_of(&self, c: &Certificate, t: usize) -> Tol {
+        let mut m = c.tol[t].iter().fold(Tol(0x7f80), |m, &x| m.min(x));
         for k in 0..4 {
             let (u, sh) = self.adjacent.get(t, k);
             let back = (t as u32, [-sh[0], -sh[1], -sh[2]]);
@@ -768,10 +819,10 @@ impl PeriodicDelaunay {
                     if let Some(j) = (0..4).find(|&j| a[j] == back) {
                         m = m.min(c.tol[u as usize][j]);
                     } else {
-                        m = 0.0;
+                        m = Tol::ZERO;
                     }
                 }
-                None => m = 0.0,
+                None => m = Tol::ZERO,
             }
         }
         m

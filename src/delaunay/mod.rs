@@ -51,7 +51,7 @@ mod validate;
 mod tests;
 
 use crate::geometry::{PeriodicBox, PeriodicEdge, PeriodicTriangle, Vec3};
-pub use certificate::{Certificate, Scan};
+pub use certificate::{Certificate, Scan, Tol};
 pub use incremental::Refused;
 pub use predicates::Image;
 pub use repair::Repair;
@@ -297,6 +297,18 @@ pub struct PeriodicDelaunay {
 }
 
 impl PeriodicDelaunay {
+    /// Records the heap arrays (see [`crate::memory`]).
+    pub(crate) fn heap(&self, p: &mut crate::memory::HeapParts) {
+        p.vec("positions", &self.positions);
+        p.within("tets", |p| self.tets.heap(p));
+        p.within("adjacent", |p| self.adjacent.heap(p));
+        p.vec("edges", &self.edges);
+        if let Some((a, b)) = self.nbr.get() {
+            p.vec("nbr_start", a);
+            p.vec("nbr", b);
+        }
+    }
+
     /// Builds the triangulation of `points` (wrapped into the box) with the default gap 3.
     pub fn build(points: &[Vec3], pbox: PeriodicBox) -> Result<Self, DelaunayError> {
         build::build(points, pbox, &Options::default())

@@ -620,7 +620,9 @@ impl Frame {
     }
 
     /// [`Frame::insphere_tolerance`] of `N` quintuples at once, the same result for each (bit for bit):
-    /// the gradient enclosures side by side ([`FeLanes`]).
+    /// the gradient enclosures side by side ([`FeLanes`]). Always inlined: the renewals' hot loop
+    /// (out of line, it cost them ~25% more at 10^5 nodes).
+    #[inline(always)]
     pub(crate) fn insphere_tolerances<const N: usize>(
         &self,
         ps: &[[Image; 5]; N],

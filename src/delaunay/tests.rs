@@ -1185,7 +1185,7 @@ fn certified_predicates(t: &PeriodicDelaunay, c: &Certificate) -> Vec<(usize, us
     for (ti, v) in t.tetrahedra().rows().enumerate() {
         let rv = [v[1], v[0], v[2], v[3]];
         for k in 0..5 {
-            if c.tol[ti][k] == 0.0 {
+            if c.tol[ti][k] == Tol::ZERO {
                 continue;
             }
             let pts: Vec<Image> = if k == 4 {
@@ -1222,7 +1222,7 @@ fn certificate_tolerances_are_honoured_at_the_corners_of_their_boxes() {
     for (pts, b) in [(rp, rb), (jittered, lb)] {
         let t = PeriodicDelaunay::build(&pts, b).unwrap();
         let c = t.certificate(pts.clone());
-        let tols: Vec<f64> = c.tol.iter().flatten().map(|&x| x as f64).collect();
+        let tols: Vec<f64> = c.tol.iter().flatten().map(|&x| f64::from(x)).collect();
         let sizeable = tols.iter().filter(|&&x| x > 0.25 * c.top).count();
         assert!(
             sizeable * 2 > tols.len(),
@@ -1232,7 +1232,7 @@ fn certificate_tolerances_are_honoured_at_the_corners_of_their_boxes() {
         let mut f = t.frame(pts.clone());
         let mut checked = 0;
         for (ti, k, q) in certified_predicates(&t, &c) {
-            let tol = c.tol[ti][k] as f64;
+            let tol = f64::from(c.tol[ti][k]);
             let nodes: Vec<u32> = q.iter().map(|x| x.0).collect();
             for _ in 0..4 {
                 for &nd in &nodes {
@@ -1397,7 +1397,7 @@ fn certificate_tolerances_hold_at_the_adversarial_corner() {
             let c = t.certificate(pts.clone());
             let mut f = t.frame(pts.clone());
             for (ti, k, q) in certified_predicates(&t, &c) {
-                let tol = c.tol[ti][k] as f64;
+                let tol = f64::from(c.tol[ti][k]);
                 assert!(
                     holds_at_the_adversarial_corner(&mut f, &q, k, tol),
                     "tetrahedron {ti} predicate {k} tolerance {tol}"
@@ -1462,14 +1462,14 @@ fn a_whole_certificate_equals_one_recertified_in_small_batches() {
     let whole = t.certificate(pts.clone());
     let mut batched = whole.clone();
     for x in batched.tol.iter_mut() {
-        *x = [0.0; 5];
+        *x = [Tol::ZERO; 5];
     }
     let all: Vec<u32> = (0..n_t as u32).collect();
     for batch in all.chunks(300) {
         t.recertify(&mut batched, batch);
     }
     assert!(batched == whole, "the batched certificate differs");
-    assert!(whole.tol.iter().flatten().filter(|&&x| x > 0.0).count() > 4 * n_t);
+    assert!(whole.tol.iter().flatten().filter(|&&x| x > Tol::ZERO).count() > 4 * n_t);
 }
 
 /// A whole renewal that keeps lowered tolerances (`renew`) keeps only what the move of the reference
@@ -1508,13 +1508,13 @@ fn a_renewal_keeps_only_what_the_move_of_the_reference_leaves_sound() {
     for (ti, v) in t.tetrahedra().rows().enumerate() {
         let rv = [v[1], v[0], v[2], v[3]];
         for k in 0..5 {
-            let tol = c.tol[ti][k] as f64;
+            let tol = f64::from(c.tol[ti][k]);
             if c.tol[ti][k] == fresh.tol[ti][k] {
                 computed += 1;
                 continue;
             }
             kept += 1;
-            let was = old.tol[ti][k] as f64;
+            let was = f64::from(old.tol[ti][k]);
             let q: Vec<Image> = if k == 4 {
                 rv.to_vec()
             } else {
@@ -1555,7 +1555,7 @@ fn certificate_tolerances_are_within_three_orders_of_the_true_margin() {
         let rv = [v[1], v[0], v[2], v[3]];
         let e = t.opposite(ti, 0).unwrap();
         let q = [rv[0], rv[1], rv[2], rv[3], e];
-        let tol = c.tol[ti][0] as f64;
+        let tol = f64::from(c.tol[ti][0]);
         if tol == 0.0 || tol >= c.top {
             continue;
         }
@@ -1754,7 +1754,7 @@ fn certificate_shortcuts_select_what_the_full_scan_selects() {
     for (set, pts) in [("perturbed", jittered), ("partly exact", partly)] {
         let t = PeriodicDelaunay::build(&pts, b).unwrap();
         let mut c = t.certificate(pts.clone());
-        let degenerate = c.tol.iter().flatten().filter(|&&x| x == 0.0).count();
+        let degenerate = c.tol.iter().flatten().filter(|&&x| x == Tol::ZERO).count();
         let (mut d, mut dm, mut a, mut z) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         let mut seen = [0usize; 3];
         for round in 0..400 {
@@ -1865,7 +1865,7 @@ fn a_repaired_certificate_updated_in_place_selects_what_a_recomputed_one_does() 
             let x = rep.changed[rng.random_range(0..rep.changed.len())] as usize;
             let (i, _) = t.tetrahedra().get(x, rng.random_range(0..4));
             let m = (0..5)
-                .map(|k| updated.tol[x][k])
+                .map(|k| updated.tol[x][k].get())
                 .fold(f32::INFINITY, f32::min) as f64;
             for c in cur[i as usize].iter_mut() {
                 *c +=
@@ -1918,7 +1918,7 @@ fn a_repaired_certificate_updated_in_place_selects_what_a_recomputed_one_does() 
     // The appended slots' tolerances poisoned first: whatever is not recomputed shows (a tolerance
     // often sits at the top-skin cap at either reference, where a stale one would pass unnoticed).
     for &x in rep.changed.iter().filter(|&&x| x as usize >= n_t0) {
-        updated.tol[x as usize] = [0.123; 5];
+        updated.tol[x as usize] = [Tol::down(0.123); 5];
     }
     t.rereference(&mut updated, &nodes, |i| shifted[i]).unwrap();
     let mut mixed = moved.clone();
@@ -1987,4 +1987,32 @@ fn side_by_side_tolerances_equal_the_single_ones() {
     }
     // Both outcomes exercised: certain signs with a tolerance, and uncertain ones (the lattice's ties).
     assert!(compared.0 > 10_000 && compared.1 > 100, "{compared:?}");
+}
+
+/// The 16-bit tolerances: `down` never above the value, `up` never below, each within 2^-7 of it
+/// (relative) over `f32`'s range; zero, negative and NaN handled as the selection needs (a degenerate
+/// tolerance stays 0, a displacement that is not a number reaches every tolerance).
+#[test]
+fn sixteen_bit_tolerances_round_the_right_way() {
+    let mut rng = ChaCha8Rng::seed_from_u64(16);
+    for _ in 0..100_000 {
+        let x = 10f64.powf(rng.random_range(-30.0..30.0));
+        let (d, u) = (f64::from(Tol::down(x)), f64::from(Tol::up(x)));
+        assert!(d <= x && x <= u, "{x}: {d} {u}");
+        assert!(d > 0.0 && (x - d) / x < 1.0 / 128.0, "{x}: {d}");
+        assert!((u - x) / x < 1.0 / 128.0, "{x}: {u}");
+        assert!(Tol::down(x) <= Tol::up(x));
+        assert!(Tol::down(x) >= Tol::down(x * 0.99) && Tol::up(x) >= Tol::up(x * 0.99));
+    }
+    for x in [0.0, -1.0, f64::NAN, -f64::INFINITY] {
+        assert_eq!(Tol::down(x), Tol::ZERO, "{x}");
+    }
+    assert_eq!(Tol::up(0.0), Tol::ZERO);
+    for x in [f64::NAN, f64::INFINITY, 1e300, f32::MAX as f64] {
+        assert_eq!(Tol::up(x).get(), f32::INFINITY, "{x}");
+    }
+    // Exact where 8 significant bits hold the value.
+    for x in [1.0, 0.5, 0.015625, 3.0, 0.75] {
+        assert_eq!((f64::from(Tol::down(x)), f64::from(Tol::up(x))), (x, x));
+    }
 }

@@ -101,6 +101,15 @@ pub struct SpringPlan {
 }
 
 impl SpringPlan {
+    /// Records the heap arrays (see [`crate::memory`]).
+    pub(crate) fn heap(&self, p: &mut crate::memory::HeapParts) {
+        p.vec("cells.flag", &self.cells.flag);
+        p.vec("cells.orig", &self.cells.orig);
+        p.vec("ghosts.flag", &self.ghosts.flag);
+        p.vec("ghosts.orig", &self.ghosts.orig);
+        p.vec("kinds", &self.kinds);
+    }
+
     /// Validates and splits `edges` between `n = kinds.len()` nodes. Errors: as the validation of
     /// [`super::spring::spring_forces`] (parameters, kinds, node indices; `rest` is checked at evaluation).
     pub fn new<K: KindCode>(

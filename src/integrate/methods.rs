@@ -143,6 +143,19 @@ pub(crate) struct RkWork {
     f: Vec<Vec3>,
 }
 
+impl RkWork {
+    /// Records the heap arrays (see [`crate::memory`]).
+    pub(crate) fn heap(&self, p: &mut crate::memory::HeapParts) {
+        for k in &self.k {
+            p.vec("k", k);
+        }
+        p.vec("x0", &self.x0);
+        p.vec("xs", &self.xs);
+        p.vec("x1", &self.x1);
+        p.vec("f", &self.f);
+    }
+}
+
 impl Model {
     /// The time-stepping method.
     pub fn method(&self) -> Method {

@@ -70,6 +70,12 @@ pub(crate) struct MixedEdges {
 }
 
 impl MixedEdges {
+    /// Records the heap arrays (see [`crate::memory`]).
+    pub(crate) fn heap(&self, p: &mut crate::memory::HeapParts) {
+        p.vec("kinds", &self.kinds);
+        p.vec("edges", &self.edges);
+    }
+
     fn of(&mut self, conn: &crate::connectivity::Connectivity, kinds: &[Kind]) -> &[u32] {
         if self.generation != Some(conn.generation()) || self.kinds != kinds {
             self.edges.clear();
