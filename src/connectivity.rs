@@ -56,8 +56,9 @@ pub struct Connectivity {
     local_halving_tets: usize,
     /// The nodes' positions (in the triangulation's frame) at the last two whole renewals of the
     /// certificate by the check (`[last, the one before]`), from which the next one predicts where the
-    /// nodes are heading; empty when unknown (before them, after a rebuild).
-    renewed_at: [Vec<Vec3>; 2],
+    /// nodes are heading; empty when unknown (before them, after a rebuild). In `f32`: only a
+    /// prediction is made from them.
+    renewed_at: [Vec<Pos32>; 2],
 }
 
 /// What the self-audit of a connectivity found: see [`Connectivity::set_audit`].
@@ -198,16 +199,28 @@ enum Check {
 /// The steadiness above which a whole renewal predicts the nodes' motion (see [`steadiness`]).
 const STEADY: f64 = 0.5;
 
+/// A position kept only to predict motion from (the positions at the last renewals): in `f32`, 12
+/// bytes per node instead of 24 (any reference is sound, so the rounding costs nothing but a little of
+/// the prediction's precision, about `10^-7` of the coordinates).
+type Pos32 = [f32; 3];
+
+/// `p` rounded to a [`Pos32`].
+fn narrow(p: Vec3) -> Pos32 {
+    p.map(|x| x as f32)
+}
+
 /// How steadily the nodes moved over the last two intervals between renewals, from their positions at
-/// the three renewals (`now`, `last`, `before`): `sum_i d_i . e_i / sum_i |d_i| |e_i|` with
+/// the three renewals (`now(i)` for `i < n`, `last`, `before`): `sum_i d_i . e_i / sum_i |d_i| |e_i|` with
 /// `d = now - last`, `e = last - before`, 1 for motion that keeps its direction, about 0 for a random
-/// walk; 0 when the arrays do not match or nothing moved (and for NaN).
-fn steadiness(now: &[Vec3], last: &[Vec3], before: &[Vec3]) -> f64 {
-    if now.len() != last.len() || now.len() != before.len() {
+/// walk; 0 when the arrays do not match `n` or nothing moved (and for NaN).
+fn steadiness(n: usize, now: impl Fn(usize) -> Vec3, last: &[Pos32], before: &[Pos32]) -> f64 {
+    if last.len() != n || before.len() != n {
         return 0.0;
     }
     let (mut dot, mut norms) = (0.0, 0.0);
-    for ((a, b), c) in now.iter().zip(last).zip(before) {
+    for (i, (b, c)) in last.iter().zip(before).enumerate() {
+        let a = now(i);
+        let (b, c) = (b.map(f64::from), c.map(f64::from));
         let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
         let e = [b[0] - c[0], b[1] - c[1], b[2] - c[2]];
         dot += d[0] * e[0] + d[1] * e[1] + d[2] * e[2];
@@ -252,13 +265,13 @@ fn in_frames(pos: &[Vec3], ws: &[Shift], lx: f64, ly: f64) -> Vec<Vec3> {
 /// A per-node array through the events of [`Connectivity::follow`]: the entries of the parents and of
 /// the `daughters` appended after the `n_old` nodes set to `at`, those of the dropped nodes (`keep`
 /// false) removed.
-fn follow_node_array(
-    v: &mut Vec<Vec3>,
+fn follow_node_array<T>(
+    v: &mut Vec<T>,
     parents: &[usize],
     daughters: usize,
     n_old: usize,
     keep: &[bool],
-    at: impl Fn(usize) -> Vec3,
+    at: impl Fn(usize) -> T,
 ) {
     for &p in parents {
         v[p] = at(p);
@@ -1046,7 +1059,7 @@ impl Connectivity {
         // renewed now).
         for r in self.renewed_at.iter_mut() {
             if r.len() == n_old {
-                follow_node_array(r, parents, daughters, n_old, &keep, tri_pos);
+                follow_node_array(r, parents, daughters, n_old, &keep, |i| narrow(tri_pos(i)));
             } else {
                 r.clear();
             }
@@ -1113,9 +1126,15 @@ impl Connectivity {
         // The triangulation's edges that do not cross the z gap, moved to the stored frame (not kept
         // in the triangulation's frame too: at 10^5 nodes that copy was 99 bytes per node).
         let periodic = self.tri.edges().iter().filter_map(|e| e.periodic_edge());
-        // Room for all of the triangulation's edges (those across the z gap are ~11% more than
-        // needed), not the doubling growth of an extend from a filter (up to 2x).
-        self.edges.reserve_exact(self.tri.edges().len());
+        // Counted first: room for exactly these (plus 1/64 for the growth of a dividing tissue), not
+        // the doubling growth of an extend from a filter (up to 2x) nor room for the edges across the
+        // z gap too (at 10^5 nodes 11 bytes per node). A capacity left far above that (the tissue
+        // shrank) is given back.
+        let m = self.tri.edges().iter().filter(|e| !e.crosses_gap()).count();
+        if self.edges.capacity() > m + m / 16 + 64 {
+            self.edges = Vec::new();
+        }
+        self.edges.reserve_exact(m + m / 64);
         self.edges.extend(periodic.map(|e| {
             let (si, sj) = (ws[e.i as usize], ws[e.j as usize]);
             PeriodicEdge {
@@ -1328,22 +1347,24 @@ impl Connectivity {
                 // that the displacements over the next interval reach about half as far. Any
                 // reference is sound: a predicate whose sign there is not the Delaunay one is not
                 // certified (it is watched).
-                let now: Vec<Vec3> = (0..pos.len()).map(current).collect();
-                let [last, before] = std::mem::take(&mut self.renewed_at);
-                let steady = steadiness(&now, &last, &before) > STEADY;
-                // The new reference in the buffer of the positions before last (not a list more in
+                let n = pos.len();
+                let [last, mut before] = std::mem::take(&mut self.renewed_at);
+                let steady = steadiness(n, &current, &last, &before) > STEADY;
+                // The positions now in the buffer of the positions before last (not a list more in
                 // the renewal's transient, the steps' memory peak).
-                let mut reference = before;
-                reference.clear();
-                if steady {
-                    reference.extend(
-                        now.iter()
-                            .zip(&last)
-                            .map(|(a, b)| [0, 1, 2].map(|k| a[k] + 0.5 * (a[k] - b[k]))),
-                    );
+                before.clear();
+                before.extend((0..n).map(|i| narrow(current(i))));
+                let now = before;
+                let reference: Vec<Vec3> = if steady {
+                    (0..n)
+                        .map(|i| {
+                            let (a, b) = (current(i), last[i].map(f64::from));
+                            [0, 1, 2].map(|k| a[k] + 0.5 * (a[k] - b[k]))
+                        })
+                        .collect()
                 } else {
-                    reference.extend_from_slice(&now);
-                }
+                    (0..n).map(current).collect()
+                };
                 match self.cert.as_mut() {
                     // The certificate of these tetrahedra (the rent rule's case): renewed keeping
                     // what the move of the reference leaves sound.
