@@ -10,7 +10,7 @@
 //! of the wrapped triangulation becomes `(i, j, shift - s_j + s_i)`. Energies are then smooth functions of
 //! the stored positions for as long as the connectivity is kept.
 
-use crate::delaunay::certificate::{unselected, MAX_SELECTABLE};
+use crate::delaunay::certificate::{unselected, Sink, MAX_SELECTABLE};
 use crate::delaunay::predicates::{moved_image, Frame};
 use crate::delaunay::{
     Certificate, DelaunayError, Image, Options, PeriodicDelaunay, Scan, Tol, UpdateOutcome, FACE,
@@ -18,6 +18,7 @@ use crate::delaunay::{
 use crate::error::{Error, Result};
 use crate::geometry::{PeriodicBox, PeriodicEdge, PeriodicTriangle, Shift, Vec3};
 use crate::tissue::Kind;
+use std::borrow::Cow;
 
 /// The connectivity of a tissue at the positions it was built from.
 #[derive(Clone, Debug)]
@@ -35,13 +36,15 @@ pub struct Connectivity {
     /// The same in the frame of the stored positions.
     edges: Vec<PeriodicEdge>,
     surface: Vec<PeriodicTriangle>,
-    /// Scratch frame of the Delaunay check (base = the stored positions).
-    frame: Frame,
+    /// The periods and shear of the checks' frames; its positions stay empty (each check borrows the
+    /// positions it tests: [`Connectivity::frame_at`], not a copy of them, 24 bytes per node).
+    frame: Frame<'static>,
     /// Which predicates the check must test while the nodes stay near the certificate's reference
     /// (`None` until the first check; see `delaunay::certificate`).
     cert: Option<Certificate>,
-    /// Scratch of the check: node displacements, their maxima per tetrahedron, the selected predicates.
-    scratch: (Vec<f64>, Vec<Tol>, Vec<u32>),
+    /// Scratch of the check's selection: node displacements and their maxima per tetrahedron (rounded
+    /// up, as the selection compares them).
+    scratch: (Vec<Tol>, Vec<Tol>),
     /// Counters of the checks made (diagnostics and benchmarks).
     stats: CheckStats,
     /// The triangulation of the cells alone (parameter `cell_triangulation`), when on.
@@ -196,6 +199,31 @@ enum Check {
     Invalid,
 }
 
+/// Exact tests made one by one ([`Connectivity::test_item`]): the failing faces, whether an
+/// orientation failed (or the complex is inconsistent), and how many items were handed in.
+#[derive(Default)]
+struct Tests {
+    fails: Vec<(u32, u8)>,
+    invalid: bool,
+    items: usize,
+}
+
+impl Tests {
+    /// The check's answer: the failing faces in increasing order (the repair starts from them), whatever
+    /// the order of the items.
+    fn outcome(mut self) -> Check {
+        if self.invalid {
+            Check::Invalid
+        } else if self.fails.is_empty() {
+            Check::Delaunay
+        } else {
+            self.fails.sort_unstable();
+            self.fails.dedup();
+            Check::Fails(self.fails)
+        }
+    }
+}
+
 /// The steadiness above which a whole renewal predicts the nodes' motion (see [`steadiness`]).
 const STEADY: f64 = 0.5;
 
@@ -314,13 +342,11 @@ impl Connectivity {
         p.vec("sides_kinds", &self.sides_kinds);
         p.vec("edges", &self.edges);
         p.vec("surface", &self.surface);
-        p.vec("frame.base", &self.frame.base);
         if let Some(c) = &self.cert {
             p.within("cert", |p| c.heap(p));
         }
         p.vec("scratch.delta", &self.scratch.0);
         p.vec("scratch.dm", &self.scratch.1);
-        p.vec("scratch.items", &self.scratch.2);
         p.vec("renewed_at[0]", &self.renewed_at[0]);
         p.vec("renewed_at[1]", &self.renewed_at[1]);
         if let Some(c) = &self.cells {
@@ -380,7 +406,7 @@ impl Connectivity {
             surface: Vec::new(),
             frame,
             cert: None,
-            scratch: (Vec::new(), Vec::new(), Vec::new()),
+            scratch: (Vec::new(), Vec::new()),
             stats: CheckStats::default(),
             cells: None,
             generation: 0,
@@ -594,7 +620,7 @@ impl Connectivity {
     ) -> Option<usize> {
         match self.check(to) {
             Check::Delaunay => Some(0),
-            Check::Fails(seeds) => self.repair_from(&seeds, kinds),
+            Check::Fails(seeds) => self.repair_from(to, &seeds, kinds),
             Check::Invalid => {
                 if depth < MIDPOINT_DEPTH && self.tri.tetrahedra().len() >= self.local_halving_tets
                 {
@@ -607,14 +633,12 @@ impl Connectivity {
         }
     }
 
-    /// The flip repair from the failing faces `seeds` at `self.frame`'s positions, with the certificate,
-    /// edges and surface brought up to date; the flips made, or `None` when the flips cannot repair it
-    /// (the triangulation is then unchanged).
-    fn repair_from(&mut self, seeds: &[(u32, u8)], kinds: &[Kind]) -> Option<usize> {
-        let rep = self
-            .tri
-            .repair_mapped(&self.frame, &self.wrap_shift, seeds)
-            .ok()?;
+    /// The flip repair from the failing faces `seeds` at the stored positions `at`, with the
+    /// certificate, edges and surface brought up to date; the flips made, or `None` when the flips
+    /// cannot repair it (the triangulation is then unchanged).
+    fn repair_from(&mut self, at: &[Vec3], seeds: &[(u32, u8)], kinds: &[Kind]) -> Option<usize> {
+        let f = self.frame_at(at);
+        let rep = self.tri.repair_mapped(&f, &self.wrap_shift, seeds).ok()?;
         match self.cert.as_mut() {
             Some(c) => self.tri.recertify_changed(c, &rep.changed),
             None => self.renew_certificate(self.tri.positions().to_vec()),
@@ -625,17 +649,48 @@ impl Connectivity {
     }
 
     /// [`Connectivity::repair_from`] when some face fails, else nothing to do (no flips).
-    fn repair_if_any(&mut self, fails: &[(u32, u8)], kinds: &[Kind]) -> Option<usize> {
+    fn repair_if_any(
+        &mut self,
+        at: &[Vec3],
+        fails: &[(u32, u8)],
+        kinds: &[Kind],
+    ) -> Option<usize> {
         if fails.is_empty() {
             Some(0)
         } else {
-            self.repair_from(fails, kinds)
+            self.repair_from(at, fails, kinds)
+        }
+    }
+
+    /// The certificate's selection at the stored positions `pos`, listed (what the check at `pos`
+    /// tested; empty without a certificate of these tetrahedra).
+    fn selection_at(&mut self, pos: &[Vec3]) -> Vec<u32> {
+        let mut items = Vec::new();
+        let n_tets = self.tri.tetrahedra().len();
+        if let Some(c) = &self.cert {
+            if c.tol.len() == n_tets && pos.len() == self.wrap_shift.len() {
+                let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
+                let ws = &self.wrap_shift;
+                let current = |i: usize| -> Vec3 { in_frame(pos[i], ws[i], lx, ly) };
+                let (delta, dm) = (&mut self.scratch.0, &mut self.scratch.1);
+                c.select(&self.tri, current, delta, dm, &mut items);
+            }
+        }
+        items
+    }
+
+    /// The frame of the predicates at the stored positions `pos` (borrowed).
+    fn frame_at<'p>(&self, pos: &'p [Vec3]) -> Frame<'p> {
+        Frame {
+            base: Cow::Borrowed(pos),
+            len: self.frame.len,
+            shear: self.frame.shear,
         }
     }
 
     /// The local form of the halving in [`Connectivity::move_in_place`], tried first when the move
-    /// `from -> to` would invert a tetrahedron (the check at `to` just made, its selection still in
-    /// `scratch.2`): only the vertices `V` of the tetrahedra inverted at `to` go half-way, every other node
+    /// `from -> to` would invert a tetrahedron (the check at `to` just made; its selection is made again
+    /// here, listed, [`Connectivity::selection_at`]): only the vertices `V` of the tetrahedra inverted at `to` go half-way, every other node
     /// goes all the way (the state `S1`); then `V` goes the rest ([`Connectivity::finish_locally`]).
     ///
     /// Why only local tests are needed: a predicate without a node of `V` has the same points at `S1`
@@ -666,9 +721,9 @@ impl Connectivity {
         {
             return None;
         }
-        let items = std::mem::take(&mut self.scratch.2);
-        let found = self.test_each(items.iter().map(|&x| unselected(x)));
-        self.scratch.2 = items;
+        let items = self.selection_at(to);
+        let found = self.test_each(&self.frame_at(to), items.iter().map(|&x| unselected(x)));
+        drop(items);
         let (inverted, fails) = found?;
         // `from`, or a copy of the triangulation's own positions (borrowed from `self`, which the
         // halving changes).
@@ -701,7 +756,7 @@ impl Connectivity {
         seeds.extend(fails_s1);
         seeds.sort_unstable();
         seeds.dedup();
-        let Some(first) = self.repair_if_any(&seeds, kinds) else {
+        let Some(first) = self.repair_if_any(&s1, &seeds, kinds) else {
             return Some(None);
         };
         let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
@@ -733,8 +788,7 @@ impl Connectivity {
     /// `to` (of which only the `movers`, all nodes when `None`, were not there already). The tetrahedra
     /// around the movers are tested there; one inverted adds its vertices (movers only) to `half`, or,
     /// when they are all halved already, the halved nodes go half as far (a quarter of the way, ...),
-    /// and the state is tried again, up to `S1_TRIES` times. Leaves `self.frame` at the state and returns
-    /// it (stored frame) with the failing faces found around the movers; `None` when no try is free of
+    /// and the state is tried again, up to `S1_TRIES` times. Returns the state (stored frame) with the failing faces found around the movers; `None` when no try is free of
     /// inversions, `half` grows past an eighth of the nodes or the complex is inconsistent (the
     /// triangulation is unchanged).
     fn local_midpoint(
@@ -766,9 +820,7 @@ impl Connectivity {
                 })
                 .collect();
             let around = self.tetrahedra_at(movers.unwrap_or(half));
-            self.frame.base.clear();
-            self.frame.base.extend_from_slice(&state);
-            let (inverted, fails) = self.test_tetrahedra(&around)?;
+            let (inverted, fails) = self.test_tetrahedra(&self.frame_at(&state), &around)?;
             if inverted.is_empty() {
                 return Some((state, fails));
             }
@@ -793,11 +845,9 @@ impl Connectivity {
         depth: u32,
     ) -> Option<usize> {
         let around = self.tetrahedra_at(movers);
-        self.frame.base.clear();
-        self.frame.base.extend_from_slice(to);
-        let (inverted, fails) = self.test_tetrahedra(&around)?;
+        let (inverted, fails) = self.test_tetrahedra(&self.frame_at(to), &around)?;
         if inverted.is_empty() {
-            let flips = self.repair_if_any(&fails, kinds)?;
+            let flips = self.repair_if_any(to, &fails, kinds)?;
             // Delaunay at `to`, reached without a full check: the renewal rule as after one.
             self.renew_if_due(to);
             return Some(flips);
@@ -808,7 +858,7 @@ impl Connectivity {
             if let Some((mid, fails)) = self.local_midpoint(start, to, &mut half, Some(movers)) {
                 self.stats.halved += 1;
                 self.stats.local_halved += 1;
-                let first = self.repair_if_any(&fails, kinds)?;
+                let first = self.repair_if_any(&mid, &fails, kinds)?;
                 let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
                 let mid_frame = in_frames(&mid, &self.wrap_shift, lx, ly);
                 return self
@@ -1243,44 +1293,53 @@ impl Connectivity {
         if pos.len() != self.wrap_shift.len() {
             return Check::Invalid;
         }
-        self.frame.base.clear();
-        self.frame.base.extend_from_slice(pos);
+        let f = self.frame_at(pos);
         let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
         let ws = &self.wrap_shift;
         // Node i's position in the triangulation's frame (rounded; only compared with the tolerances).
         let current = |i: usize| -> Vec3 { in_frame(pos[i], ws[i], lx, ly) };
         let n_tets = self.tri.tetrahedra().len();
         let total = 3 * n_tets; // orientations plus faces counted once
-        let mut items = std::mem::take(&mut self.scratch.2);
-        // Every selected item is tested: orientations, and faces from the smaller of their two
-        // tetrahedra. Without a certificate, every predicate is (not listed: at 10^5 nodes the list
-        // of all of them would be 24 bytes per tetrahedron, kept as the selection's capacity).
+        // Every selected item is tested as it is selected (not listed: at 10^5 nodes the list was 40
+        // bytes per node, up to 80 in a transient): orientations, and faces from the smaller of their
+        // two tetrahedra. Without a certificate, every predicate is.
         let (check, tested) = match &self.cert {
             Some(c) if c.tol.len() == n_tets && n_tets <= MAX_SELECTABLE => {
-                let (delta, dm) = (&mut self.scratch.0, &mut self.scratch.1);
-                let (_, scan, looked) = c
-                    .select(&self.tri, current, delta, dm, &mut items)
-                    .unwrap_or((0, Scan::Full, 0));
+                let (mut delta, mut dm) = (
+                    std::mem::take(&mut self.scratch.0),
+                    std::mem::take(&mut self.scratch.1),
+                );
+                let mut run = Tests::default();
+                let (_, scan, looked) = {
+                    let this = &*self;
+                    let mut sink = Sink(|x| {
+                        let (t, k) = unselected(x);
+                        this.test_item(&f, t, k, &mut run);
+                    });
+                    c.select_into(&self.tri, current, &mut delta, &mut dm, &mut sink, true)
+                        .unwrap_or((0, Scan::Full, 0))
+                };
+                self.scratch = (delta, dm);
                 self.stats.looked_since_renewal += looked as u64;
                 match scan {
                     Scan::Nothing => self.stats.untouched += 1,
                     Scan::Local => self.stats.local += 1,
                     Scan::Full => {}
                 }
-                (self.test(items.iter().map(|&x| unselected(x))), items.len())
+                let items = run.items;
+                (run.outcome(), items)
             }
             _ => {
-                items.clear();
                 let all = (0..n_tets as u32).flat_map(|t| (0..5u8).map(move |k| (t, k)));
                 let faces_owned = (0..n_tets)
                     .flat_map(|t| (0..4).map(move |k| (t, k)))
                     .filter(|&(t, k)| self.tri.adjacent(t, k).0 >= t)
                     .count();
-                (self.test(all), n_tets + faces_owned)
+                (self.test(&f, all), n_tets + faces_owned)
             }
         };
         if self.audit.is_some() {
-            let finding = self.audit_finding(&check);
+            let finding = self.audit_finding(&f, &check);
             if let Some(a) = self.audit.as_mut() {
                 a.checks += 1;
                 if let Some(m) = finding {
@@ -1288,12 +1347,6 @@ impl Connectivity {
                 }
             }
         }
-        // A burst of large selections (a transient) would leave its capacity behind for good (at 10^5
-        // nodes up to 24 bytes per tetrahedron): given back once the selections are far smaller.
-        if items.capacity() > 4 * items.len() + 4096 {
-            items.shrink_to(2 * items.len() + 1024);
-        }
-        self.scratch.2 = items;
         self.stats.checks += 1;
         self.stats.tested += tested as u64;
         self.stats.total += total as u64;
@@ -1382,10 +1435,10 @@ impl Connectivity {
 
     /// For the audit: tests every predicate and describes the disagreement with `selected`, the outcome
     /// of the selection's tests, if there is one.
-    fn audit_finding(&self, selected: &Check) -> Option<String> {
+    fn audit_finding(&self, f: &Frame, selected: &Check) -> Option<String> {
         let n_t = self.tri.tetrahedra().len() as u32;
         let all = (0..n_t).flat_map(|t| (0..5u8).map(move |k| (t, k)));
-        let full = self.test(all);
+        let full = self.test(f, all);
         let agree = match (selected, &full) {
             (Check::Delaunay, Check::Delaunay) | (Check::Invalid, Check::Invalid) => true,
             (Check::Fails(a), Check::Fails(b)) => a == b,
@@ -1420,10 +1473,10 @@ impl Connectivity {
         moved_image(im, [-s[0], -s[1]])
     }
 
-    /// The exact test of predicate `(t, k)` on `self.frame` (`k = 4`: the orientation of `t`, true when
+    /// The exact test of predicate `(t, k)` on `f` (`k = 4`: the orientation of `t`, true when
     /// it is positive; else face `k`, true when it is locally Delaunay), `None` on an inconsistent
     /// complex (no vertex across the face).
-    fn holds(&self, t: u32, k: u8) -> Option<bool> {
+    fn holds(&self, f: &Frame, t: u32, k: u8) -> Option<bool> {
         let ws = &self.wrap_shift;
         let tu = t as usize;
         let [a, b, c, d] = self.tri.tetrahedra().row(tu);
@@ -1436,26 +1489,22 @@ impl Connectivity {
         // Robust's convention: orient3d(b, a, c, d) > 0 for a positively oriented tetrahedron.
         let rv = [v[1], v[0], v[2], v[3]];
         if k == 4 {
-            return Some(self.frame.orient3d(rv) > 0);
+            return Some(f.orient3d(rv) > 0);
         }
         let far = self.tri.opposite(tu, k as usize)?;
-        Some(
-            self.frame
-                .insphere_sos([rv[0], rv[1], rv[2], rv[3], Self::stored(ws, far)?])
-                <= 0,
-        )
+        Some(f.insphere_sos([rv[0], rv[1], rv[2], rv[3], Self::stored(ws, far)?]) <= 0)
     }
 
     /// Every predicate of `items` tested as [`Connectivity::test`] does (faces from the smaller of their
     /// two tetrahedra), without stopping at an inverted tetrahedron: the inverted tetrahedra and the
     /// failing faces, or `None` on an inconsistent complex.
-    fn test_each(&self, items: impl Iterator<Item = (u32, u8)>) -> Option<Tested> {
+    fn test_each(&self, f: &Frame, items: impl Iterator<Item = (u32, u8)>) -> Option<Tested> {
         let (mut inverted, mut fails) = (Vec::new(), Vec::new());
         for (t, k) in items {
             if k != 4 && self.tri.adjacent(t as usize, k as usize).0 < t as usize {
                 continue;
             }
-            if !self.holds(t, k)? {
+            if !self.holds(f, t, k)? {
                 if k == 4 {
                     inverted.push(t);
                 } else {
@@ -1466,13 +1515,13 @@ impl Connectivity {
         Some((inverted, fails))
     }
 
-    /// The orientation and the four faces of every tetrahedron of `tets`, tested on `self.frame`: the
+    /// The orientation and the four faces of every tetrahedron of `tets`, tested on `f`: the
     /// inverted ones and the failing faces, each named from the smaller of its two tetrahedra (as
     /// [`Connectivity::test`] names them), or `None` on an inconsistent complex.
-    fn test_tetrahedra(&self, tets: &[u32]) -> Option<Tested> {
+    fn test_tetrahedra(&self, f: &Frame, tets: &[u32]) -> Option<Tested> {
         let (mut inverted, mut fails) = (Vec::new(), Vec::new());
         for &t in tets {
-            if !self.holds(t, 4)? {
+            if !self.holds(f, t, 4)? {
                 inverted.push(t);
             }
         }
@@ -1489,7 +1538,7 @@ impl Connectivity {
                 } else {
                     (t, k)
                 };
-                if !self.holds(owner.0, owner.1)? {
+                if !self.holds(f, owner.0, owner.1)? {
                     fails.push(owner);
                 }
             }
@@ -1499,27 +1548,31 @@ impl Connectivity {
         Some((inverted, fails))
     }
 
-    /// Exact tests on `self.frame` of the predicates `(t, k)` (`k = 4`: orientation of `t`; a face is
+    /// Exact tests on `f` of the predicates `(t, k)` (`k = 4`: orientation of `t`; a face is
     /// tested from the smaller of its two tetrahedra only).
-    fn test(&self, items: impl Iterator<Item = (u32, u8)>) -> Check {
-        let mut fails = Vec::new();
+    fn test(&self, f: &Frame, items: impl Iterator<Item = (u32, u8)>) -> Check {
+        let mut run = Tests::default();
         for (t, k) in items {
-            if k != 4 && self.tri.adjacent(t as usize, k as usize).0 < t as usize {
-                continue;
-            }
-            match self.holds(t, k) {
-                Some(true) => {}
-                Some(false) if k != 4 => fails.push((t, k)),
-                _ => return Check::Invalid,
+            self.test_item(f, t, k, &mut run);
+            if run.invalid {
+                break;
             }
         }
-        if fails.is_empty() {
-            Check::Delaunay
-        } else {
-            // In increasing order, whatever the order of the items: the repair starts from them.
-            fails.sort_unstable();
-            fails.dedup();
-            Check::Fails(fails)
+        run.outcome()
+    }
+
+    /// One item of [`Connectivity::test`] into `run` (nothing once it is invalid; a face only from the
+    /// smaller of its two tetrahedra).
+    #[inline]
+    fn test_item(&self, f: &Frame, t: u32, k: u8, run: &mut Tests) {
+        run.items += 1;
+        if run.invalid || (k != 4 && self.tri.adjacent(t as usize, k as usize).0 < t as usize) {
+            return;
+        }
+        match self.holds(f, t, k) {
+            Some(true) => {}
+            Some(false) if k != 4 => run.fails.push((t, k)),
+            _ => run.invalid = true,
         }
     }
 

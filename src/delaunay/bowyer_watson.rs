@@ -552,7 +552,7 @@ mod filter_tests {
     use rand::{Rng, SeedableRng};
 
     /// A frame with an irrational-looking box, so that image coordinates round.
-    fn frame(n: usize, rng: &mut impl Rng, lattice: bool) -> Frame {
+    fn frame(n: usize, rng: &mut impl Rng, lattice: bool) -> Frame<'static> {
         let len = [3.0f64.sqrt() * 2.1, 5.0f64.sqrt() * 1.3, 2.7f64.sqrt()];
         let base = (0..n)
             .map(|i| {
@@ -571,7 +571,7 @@ mod filter_tests {
             })
             .collect();
         Frame {
-            base,
+            base: std::borrow::Cow::Owned(base),
             len,
             shear: crate::delaunay::shear_of(len[0], len[1]),
         }

@@ -263,7 +263,7 @@ fn cloud_round(
     let np = pts.len();
     // Super-tetrahedron: inradius 20 half-diagonals around the cloud box.
     let mut fr = f.clone();
-    fr.base.truncate(n);
+    fr.base.to_mut().truncate(n);
     let c = [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k]));
     let h = 0.5 * ((0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>()).sqrt();
     let s = (20.0 * h * 3f64.sqrt()).ceil();
@@ -274,7 +274,7 @@ fn cloud_round(
         [-1.0, -1.0, 1.0],
     ];
     for d in dirs {
-        fr.base.push([0, 1, 2].map(|k| c[k] + s * d[k]));
+        fr.base.to_mut().push([0, 1, 2].map(|k| c[k] + s * d[k]));
     }
     let mut sup: Vec<Image> = (0..4).map(|i| ((n + i) as u32, [0, 0, 0])).collect();
     if fr.orient3d([sup[0], sup[1], sup[2], sup[3]]) < 0 {
@@ -499,7 +499,7 @@ pub(crate) fn build(
         _ => ((zmax - zmin) + options.gap, options.gap),
     };
     let f = Frame {
-        base: points.to_vec(),
+        base: points.to_vec().into(),
         len: [pbox.lx, pbox.ly, lz],
         shear: super::shear_of(pbox.lx, pbox.ly),
     };

@@ -92,14 +92,14 @@ impl Certificate {
     /// tolerance of their tetrahedra (the hot nodes: the only ones that make a selection look at a
     /// tetrahedron), and how many vertex slots of tetrahedra they have together; `None` when `delta`
     /// is not one displacement per node of this certificate.
-    pub fn hot_nodes(&self, delta: &[f64]) -> Option<(Vec<u32>, usize)> {
+    pub fn hot_nodes(&self, delta: &[Tol]) -> Option<(Vec<u32>, usize)> {
         if self.nmin.len() != delta.len() || self.inc_start.len() != delta.len() + 1 {
             return None;
         }
         let mut hot = Vec::new();
         let mut slots = 0;
         for (i, (&d, &m)) in delta.iter().zip(&self.nmin).enumerate() {
-            if Tol::up(d) >= m {
+            if d >= m {
                 hot.push(i as u32);
                 slots += (self.inc_start[i + 1] - self.inc_start[i]) as usize;
             }
@@ -128,25 +128,42 @@ impl Certificate {
         &self,
         tri: &PeriodicDelaunay,
         current: impl Fn(usize) -> Vec3,
-        delta: &mut Vec<f64>,
+        delta: &mut Vec<Tol>,
         dm: &mut Vec<Tol>,
         out: &mut Vec<u32>,
     ) -> Option<(usize, Scan, usize)> {
-        self.select_scan(tri, current, delta, dm, out, true)
+        out.clear();
+        self.select_into(tri, current, delta, dm, out, true)
     }
 
     /// [`Certificate::select`]; with `local` false, always by looking at every tetrahedron (what the
     /// shortcuts must agree with).
+    #[cfg(test)]
     pub(crate) fn select_scan(
         &self,
         tri: &PeriodicDelaunay,
         current: impl Fn(usize) -> Vec3,
-        delta: &mut Vec<f64>,
+        delta: &mut Vec<Tol>,
         dm: &mut Vec<Tol>,
         out: &mut Vec<u32>,
         local: bool,
     ) -> Option<(usize, Scan, usize)> {
         out.clear();
+        self.select_into(tri, current, delta, dm, out, local)
+    }
+
+    /// [`Certificate::select_scan`] into any sink (`out` is not cleared): the connectivity's check tests
+    /// each item as it is selected ([`Sink`]), without listing them (at 10^5 nodes the list was 40
+    /// bytes per node, and up to 80 in a transient).
+    pub(crate) fn select_into(
+        &self,
+        tri: &PeriodicDelaunay,
+        current: impl Fn(usize) -> Vec3,
+        delta: &mut Vec<Tol>,
+        dm: &mut Vec<Tol>,
+        out: &mut impl Extend<u32>,
+        local: bool,
+    ) -> Option<(usize, Scan, usize)> {
         if self.tol.len() > MAX_SELECTABLE {
             return None;
         }
@@ -157,7 +174,7 @@ impl Certificate {
             if d > self.top {
                 stale += 1;
             }
-            delta.push(d);
+            delta.push(Tol::up(d));
         }
         let n_t = self.tol.len();
         debug_assert_eq!(self.tmin.len(), n_t);
@@ -175,7 +192,7 @@ impl Certificate {
                 .filter(|&&t| (t as usize) < n_t && self.tmin[t as usize] == Tol::ZERO)
                 .count();
             for (i, (&d, &m)) in delta.iter().zip(&self.nmin).enumerate() {
-                if Tol::up(d) >= m {
+                if d >= m {
                     visits += (self.inc_start[i + 1] - self.inc_start[i]) as usize;
                 }
             }
@@ -186,12 +203,12 @@ impl Certificate {
             }
             visits += self.fresh.len();
             if 2 * visits < n_t {
-                let dmax = |t: usize| f64::from(Tol::up(vertex_max(delta, tri.tets.tets(t))));
+                let dmax = |t: usize| f64::from(vertex_max(delta, tri.tets.tets(t)));
                 let of_hot_nodes = delta
                     .iter()
                     .zip(&self.nmin)
                     .enumerate()
-                    .filter(|(_, (&d, &m))| Tol::up(d) >= m)
+                    .filter(|(_, (&d, &m))| d >= m)
                     .flat_map(|(i, _)| {
                         &self.inc[self.inc_start[i] as usize..self.inc_start[i + 1] as usize]
                     });
@@ -210,7 +227,7 @@ impl Certificate {
             }
         }
         dm.clear();
-        dm.extend((0..tri.tets.len()).map(|t| Tol::up(vertex_max(delta, tri.tets.tets(t)))));
+        dm.extend((0..tri.tets.len()).map(|t| vertex_max(delta, tri.tets.tets(t))));
         let dmax = |t: usize| f64::from(dm[t]);
         for t in 0..n_t {
             self.visit(tri, t, &dmax, out);
@@ -229,7 +246,7 @@ impl Certificate {
         tri: &PeriodicDelaunay,
         t: usize,
         dmax: &impl Fn(usize) -> f64,
-        out: &mut Vec<u32>,
+        out: &mut impl Extend<u32>,
     ) {
         let n_t = self.tol.len();
         let hot = |t: usize, d: f64| d >= f64::from(self.tmin[t]);
@@ -243,13 +260,13 @@ impl Certificate {
             let u = u as usize;
             if u >= n_t {
                 // An inconsistent complex: the test reports it.
-                out.push(selected(t as u32, k as u8));
+                out.extend([selected(t as u32, k as u8)]);
                 continue;
             }
             let du = dmax(u);
             if u >= t {
                 if d.max(du) >= f64::from(lk) {
-                    out.push(selected(t as u32, k as u8));
+                    out.extend([selected(t as u32, k as u8)]);
                 }
             } else if !hot(u, du) {
                 // The face belongs to the smaller tetrahedron `u`, which is not looked at: tested
@@ -258,7 +275,7 @@ impl Certificate {
                 match (0..4).find(|&j| tri.adjacent.get(u, j) == back) {
                     Some(j) => {
                         if d.max(du) >= f64::from(self.tol[u][j]) {
-                            out.push(selected(u as u32, j as u8));
+                            out.extend([selected(u as u32, j as u8)]);
                         }
                     }
                     // An inconsistent complex: every face of `u` towards `t`.
@@ -271,7 +288,7 @@ impl Certificate {
             }
         }
         if d >= f64::from(l[4]) {
-            out.push(selected(t as u32, 4));
+            out.extend([selected(t as u32, 4)]);
         }
     }
 }
@@ -351,11 +368,24 @@ fn displacement(p: Vec3, r: Vec3) -> f64 {
 
 /// The largest displacement `delta` of the vertices of a tetrahedron.
 #[inline]
-fn vertex_max(delta: &[f64], v: [u32; 4]) -> f64 {
-    delta[v[0] as usize]
-        .max(delta[v[1] as usize])
-        .max(delta[v[2] as usize])
-        .max(delta[v[3] as usize])
+fn vertex_max<T: Copy + PartialOrd>(delta: &[T], v: [u32; 4]) -> T {
+    let max = |a: T, b: T| if b > a { b } else { a };
+    max(
+        max(delta[v[0] as usize], delta[v[1] as usize]),
+        max(delta[v[2] as usize], delta[v[3] as usize]),
+    )
+}
+
+/// A sink of selected items that hands each to a function (see [`Certificate::select_into`]).
+pub(crate) struct Sink<F: FnMut(u32)>(pub F);
+
+impl<F: FnMut(u32)> Extend<u32> for Sink<F> {
+    #[inline]
+    fn extend<I: IntoIterator<Item = u32>>(&mut self, items: I) {
+        for x in items {
+            (self.0)(x);
+        }
+    }
 }
 
 /// A tolerance, or a tetrahedron's largest displacement, in 16 bits: the upper half of an `f32`
@@ -667,7 +697,7 @@ impl PeriodicDelaunay {
             }
         }
         compute(c, &mut faces, true);
-        c.reference = frame.base;
+        c.reference = frame.base.into_owned();
         // The slots and their neighbours, each once.
         let n_t = c.tmin.len();
         let with_neighbours = (0..count)

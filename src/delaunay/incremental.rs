@@ -84,14 +84,14 @@ fn take_slot(mesh: &mut Mesh<'_>, slots: &mut Vec<u32>, idx: usize) -> u32 {
 pub struct Refused(pub &'static str);
 
 impl PeriodicDelaunay {
-    fn frame_with(&self, extra: &[Vec3]) -> Frame {
+    fn frame_with(&self, extra: &[Vec3]) -> Frame<'static> {
         let mut base = self.positions.clone();
         base.extend_from_slice(extra);
         self.frame(base)
     }
 
     /// Moves the tetrahedra into a mesh with an open undo log.
-    pub(super) fn open_mesh<'a>(&mut self, f: &'a Frame) -> Mesh<'a> {
+    pub(super) fn open_mesh<'a>(&mut self, f: &'a Frame<'a>) -> Mesh<'a> {
         let n_t = self.tets.len();
         Mesh {
             f,
@@ -133,7 +133,7 @@ impl PeriodicDelaunay {
             self.frame_with(&[p])
         } else {
             let mut f = self.frame_with(&[]);
-            f.base[m as usize] = p;
+            f.base.to_mut()[m as usize] = p;
             f
         };
         let (len, sh) = (f.len, f.shear);

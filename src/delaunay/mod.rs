@@ -331,10 +331,11 @@ impl PeriodicDelaunay {
     pub fn periodic_box(&self) -> PeriodicBox {
         PeriodicBox::new(self.lx, self.ly)
     }
-    /// The frame of the predicates for positions `base` (this triangulation's periods and shear).
-    pub fn frame(&self, base: Vec<Vec3>) -> predicates::Frame {
+    /// The frame of the predicates for positions `base` (this triangulation's periods and shear):
+    /// owned from a `Vec`, borrowed from a slice.
+    pub fn frame<'a>(&self, base: impl Into<std::borrow::Cow<'a, [Vec3]>>) -> predicates::Frame<'a> {
         predicates::Frame {
-            base,
+            base: base.into(),
             len: [self.lx, self.ly, self.lz],
             shear: self.shear,
         }

@@ -39,6 +39,7 @@
 //! translation, so this tie-break is periodic as well. (The build also rejects boxes in which a
 //! triangulation sphere could carry two images of one node, see `DelaunayError::BoxTooSmall`.)
 
+use std::borrow::Cow;
 use super::bowyer_watson::{insphere_bounded, orient3d_bounded};
 use super::expansion::{self as ex, Expansion};
 use std::cmp::Ordering;
@@ -76,10 +77,12 @@ pub(crate) fn moved_image(im: Image, d: [i32; 2]) -> Option<Image> {
 }
 
 /// The coordinates the predicates read: base positions (nodes, then any auxiliary vertices) and the
-/// three periods.
+/// three periods. The positions are borrowed where the caller keeps them anyway (the connectivity's
+/// checks read the model's positions: not a copy, 24 bytes per node), owned where the frame is built
+/// for a computation (`Vec` into `Cow::Owned`; `to_mut` to change one).
 #[derive(Clone, Debug)]
-pub struct Frame {
-    pub base: Vec<[f64; 3]>,
+pub struct Frame<'a> {
+    pub base: Cow<'a, [[f64; 3]]>,
     pub len: [f64; 3],
     /// The x and y displacement of one z period: the image offset `(ox, oy, oz)` is the translation
     /// `(ox lx + oz sx, oy ly + oz sy, oz lz)` (a sheared 3-torus closure; see `PeriodicDelaunay`).
@@ -481,7 +484,7 @@ fn offset_diff(p: Image, o: Image) -> [i32; 3] {
     [0, 1, 2].map(|k| i32::from(p.1[k]) - i32::from(o.1[k]))
 }
 
-impl Frame {
+impl Frame<'_> {
     #[inline(always)]
     fn fe_rel(&self, p: Image, o: Image) -> [Fe; 3] {
         let (a, e) = (self.base[p.0 as usize], self.base[o.0 as usize]);

@@ -72,7 +72,7 @@ fn exact_predicates_agree_with_robust_on_representable_images() {
             .map(|_| [0, 1, 2].map(|_| rng.random_range(0..cells) as f64 * grid))
             .collect();
         let f = Frame {
-            base,
+            base: base.into(),
             len: [16.0, 16.0, 16.0],
             shear: [0.0, 0.0],
         };
@@ -125,7 +125,7 @@ fn exact_predicates_are_translation_invariant() {
         let n = base.len() as u32;
         // A sheared closure too: its exact path adds the z offset's shear to x and y.
         let f = Frame {
-            base,
+            base: base.into(),
             len,
             shear: [0.375 * len[0], 0.21875 * len[1]],
         };
@@ -167,7 +167,7 @@ fn exact_predicates_are_translation_invariant() {
 fn lattice_degeneracies_are_exact_across_the_boundary() {
     let (pts, b, ijk) = lattice(8, 10, 2, 1);
     let f = Frame {
-        base: pts,
+        base: pts.into(),
         len: [b.lx, b.ly, 10.0],
         shear: [0.0, 0.0],
     };
@@ -255,7 +255,7 @@ fn symbolic_perturbation_is_consistent_and_matches_explicit_lift() {
     assert_eq!(perms.len(), 120);
     // Nodes are the sphere points in a shuffled order; images of them as well.
     let f = Frame {
-        base: sp.clone(),
+        base: sp.clone().into(),
         len: [16.0, 16.0, 16.0],
         shear: [0.0, 0.0],
     };
@@ -1237,7 +1237,7 @@ fn certificate_tolerances_are_honoured_at_the_corners_of_their_boxes() {
             for _ in 0..4 {
                 for &nd in &nodes {
                     let p = pts[nd as usize];
-                    f.base[nd as usize] = [0, 1, 2].map(|d| {
+                    f.base.to_mut()[nd as usize] = [0, 1, 2].map(|d| {
                         p[d] + if rng.random_bool(0.5) { tol } else { -tol } * (1.0 - 1e-9)
                     });
                 }
@@ -1248,7 +1248,7 @@ fn certificate_tolerances_are_honoured_at_the_corners_of_their_boxes() {
                     "tetrahedron {ti} predicate {k} tolerance {tol}"
                 );
                 for &nd in &nodes {
-                    f.base[nd as usize] = pts[nd as usize];
+                    f.base.to_mut()[nd as usize] = pts[nd as usize];
                 }
                 checked += 1;
             }
@@ -1367,16 +1367,16 @@ fn holds_at_the_adversarial_corner(f: &mut Frame, q: &[Image], k: usize, tol: f6
     }
     let at: Vec<(u32, Vec3)> = by_node
         .keys()
-        .map(|&nd| (nd, f.base[nd as usize]))
+        .map(|&nd| (nd, f.base.to_mut()[nd as usize]))
         .collect();
     for (&nd, gn) in &by_node {
-        let p = f.base[nd as usize];
-        f.base[nd as usize] =
+        let p = f.base.to_mut()[nd as usize];
+        f.base.to_mut()[nd as usize] =
             [0, 1, 2].map(|d| p[d] - want as f64 * gn[d].signum() * tol * (1.0 - 1e-9));
     }
     let sign = exact_sign(f, q);
     for (nd, p) in at {
-        f.base[nd as usize] = p;
+        f.base.to_mut()[nd as usize] = p;
     }
     sign == want
 }
@@ -1567,11 +1567,11 @@ fn certificate_tolerances_are_within_three_orders_of_the_true_margin() {
         while x < 1.0 {
             for (m, im) in q.iter().enumerate() {
                 let p = pts[im.0 as usize];
-                f.base[im.0 as usize] = [0, 1, 2].map(|d| p[d] + x * dir[m][d]);
+                f.base.to_mut()[im.0 as usize] = [0, 1, 2].map(|d| p[d] + x * dir[m][d]);
             }
             let s = f.insphere(q);
             for im in &q {
-                f.base[im.0 as usize] = pts[im.0 as usize];
+                f.base.to_mut()[im.0 as usize] = pts[im.0 as usize];
             }
             if s != -1 {
                 found += 1;

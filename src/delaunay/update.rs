@@ -312,7 +312,7 @@ impl PeriodicDelaunay {
 
 /// The triangulation being repaired: tetrahedra in the output orientation, each in its own frame.
 pub(super) struct Mesh<'a> {
-    pub(super) f: &'a Frame,
+    pub(super) f: &'a Frame<'a>,
     /// When set, the image `(v, o)` of the tetrahedra is the point `f.base[v] + (o - ws[v]) . L` (x, y):
     /// the predicates read the frame through this renaming (see `repair.rs`).
     pub(super) ws: Option<&'a [[i32; 2]]>,
