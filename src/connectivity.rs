@@ -1246,13 +1246,31 @@ impl Connectivity {
     /// position is now `old - removed[k] . L`). The triangulation is unchanged; the stored-frame edges and
     /// triangles are recomputed.
     pub fn apply_wraps(&mut self, removed: &[Shift]) {
-        for (s, r) in self.wrap_shift.iter_mut().zip(removed) {
-            s[0] -= r[0];
-            s[1] -= r[1];
+        let wraps: Vec<(u32, Shift)> = removed
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| **r != [0, 0])
+            .map(|(k, r)| (k as u32, *r))
+            .collect();
+        self.apply_wraps_of(&wraps);
+    }
+
+    /// [`Connectivity::apply_wraps`] from the nodes that wrapped only: `(k, removed[k])` for each, in
+    /// increasing `k` (not a list of every node's, 8 bytes per node, when a few wrap in a step).
+    pub fn apply_wraps_of(&mut self, wraps: &[(u32, Shift)]) {
+        for &(k, r) in wraps {
+            if let Some(s) = self.wrap_shift.get_mut(k as usize) {
+                s[0] -= r[0];
+                s[1] -= r[1];
+            }
         }
         if let Some(c) = self.cells.as_mut() {
-            let sub: Vec<Shift> = c.index.iter().map(|&i| removed[i as usize]).collect();
-            c.conn.apply_wraps(&sub);
+            // The cells' own indices of the wrapped nodes (`index` is increasing).
+            let sub: Vec<(u32, Shift)> = wraps
+                .iter()
+                .filter_map(|&(k, r)| c.index.binary_search(&k).ok().map(|j| (j as u32, r)))
+                .collect();
+            c.conn.apply_wraps_of(&sub);
         }
         self.reframe();
     }

@@ -263,20 +263,22 @@ impl Model {
         if let Err(e) = crate::tissue::check_extent(next, &bx, z_gap, "the new positions") {
             return Err(Error::Numerical(format!("the move is too large: {e}")));
         }
-        let mut wrapped_any = false;
-        let shifts: Vec<_> = next
-            .iter_mut()
-            .map(|r| {
+        // Only the nodes that wrap are listed (a few in a step: not a list of 8 bytes per node).
+        let mut wraps = Vec::new();
+        for (k, r) in next.iter_mut().enumerate() {
+            if !bx.contains(*r) {
                 let (w, s) = bx.wrap(*r);
                 *r = w;
-                wrapped_any |= s != [0, 0];
-                s
-            })
-            .collect();
-        self.tissue.positions_mut().copy_from_slice(next);
-        if wrapped_any {
-            self.conn.apply_wraps(&shifts);
+                if s != [0, 0] {
+                    wraps.push((k as u32, s));
+                }
+            }
         }
+        let wrapped_any = !wraps.is_empty();
+        if wrapped_any {
+            self.conn.apply_wraps_of(&wraps);
+        }
+        self.tissue.positions_mut().copy_from_slice(next);
         Ok(wrapped_any)
     }
 
