@@ -290,6 +290,15 @@ fn in_frames(pos: &[Vec3], ws: &[Shift], lx: f64, ly: f64) -> Vec<Vec3> {
         .collect()
 }
 
+/// [`in_frames`] in place: the stored positions `pos` moved to the triangulation's frame (not a second
+/// list of 24 bytes per node in a halving's transient).
+fn into_frame(mut pos: Vec<Vec3>, ws: &[Shift], lx: f64, ly: f64) -> Vec<Vec3> {
+    for (p, &s) in pos.iter_mut().zip(ws) {
+        *p = in_frame(*p, s, lx, ly);
+    }
+    pos
+}
+
 /// A per-node array through the events of [`Connectivity::follow`]: the entries of the parents and of
 /// the `daughters` appended after the `n_old` nodes set to `at`, those of the dropped nodes (`keep`
 /// false) removed.
@@ -725,18 +734,11 @@ impl Connectivity {
         let found = self.test_each(&self.frame_at(to), items.iter().map(|&x| unselected(x)));
         drop(items);
         let (inverted, fails) = found?;
-        // `from`, or a copy of the triangulation's own positions (borrowed from `self`, which the
-        // halving changes).
-        let own;
-        let start = match from {
-            Some(f) => f,
-            None => {
-                own = self.tri.positions().to_vec();
-                &own
-            }
-        };
+        // From `from`, or from the triangulation's own positions (read in place: nothing changes
+        // them before the midpoint is made).
         let mut in_v = vec![false; n];
         self.mark_vertices(&inverted, &mut in_v, None);
+        let start = from.unwrap_or(self.tri.positions());
         let (s1, fails_s1) = self.local_midpoint(start, to, &mut in_v, None)?;
         let tets = self.tri.tetrahedra();
         let involves_v = |t: u32, k: u8| {
@@ -760,7 +762,7 @@ impl Connectivity {
             return Some(None);
         };
         let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
-        let s1_frame = in_frames(&s1, &self.wrap_shift, lx, ly);
+        let s1_frame = into_frame(s1, &self.wrap_shift, lx, ly);
         Some(
             self.finish_locally(&s1_frame, to, &in_v, kinds, depth + 1)
                 .map(|f| first + f),
@@ -792,7 +794,7 @@ impl Connectivity {
     /// inversions, `half` grows past an eighth of the nodes or the complex is inconsistent (the
     /// triangulation is unchanged).
     fn local_midpoint(
-        &mut self,
+        &self,
         start: &[Vec3],
         to: &[Vec3],
         half: &mut [bool],
@@ -860,7 +862,7 @@ impl Connectivity {
                 self.stats.local_halved += 1;
                 let first = self.repair_if_any(&mid, &fails, kinds)?;
                 let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
-                let mid_frame = in_frames(&mid, &self.wrap_shift, lx, ly);
+                let mid_frame = into_frame(mid, &self.wrap_shift, lx, ly);
                 return self
                     .finish_locally(&mid_frame, to, &half, kinds, depth + 1)
                     .map(|f| first + f);
