@@ -429,6 +429,13 @@ impl CloudTriangulation {
             self.alive[t as usize] = true;
             t
         } else {
+            if self.verts.len() == self.verts.capacity() {
+                // Grown by an eighth, not doubled: at most 12% of the slots unused when the last
+                // points are in (doubling left up to half of them, 37 bytes each, about 6 per cloud
+                // point: the construction's memory peak). A large block grows in place (`mremap`).
+                let more = (self.verts.len() / 8).max(1024);
+                self.reserve(more);
+            }
             self.verts.push(v);
             self.nbr.push(n);
             self.alive.push(true);
@@ -437,9 +444,32 @@ impl CloudTriangulation {
         }
     }
 
+    /// Gives back what only the insertions use (the rounded coordinates, 24 bytes per point, and the
+    /// visit stamps, 4 per slot: at 10^5 nodes about 80 bytes per node of the construction's peak,
+    /// which comes after, while the tetrahedra are extracted). Later insertions fail (return false).
+    pub fn done_inserting(&mut self) {
+        self.xyz = Vec::new();
+        self.stamp = Vec::new();
+        self.free = Vec::new();
+        self.cavity = Vec::new();
+        self.boundary = Vec::new();
+    }
+
+    /// Room for `more` tetrahedron slots beyond those made.
+    pub fn reserve(&mut self, more: usize) {
+        self.verts.reserve_exact(more);
+        self.nbr.reserve_exact(more);
+        self.alive.reserve_exact(more);
+        self.stamp.reserve_exact(more);
+    }
+
     /// Inserts point `p` (an index into `points`). Returns false if it could not be located (or the
     /// structure is inconsistent, which would be a bug).
     pub fn insert(&mut self, f: &Frame, p: u32) -> bool {
+        if self.xyz.len() != self.points.len() {
+            // After `done_inserting`.
+            return false;
+        }
         let Some(t0) = self.locate(f, p) else {
             return false;
         };

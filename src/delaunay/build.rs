@@ -7,7 +7,7 @@
 //! extracted tetrahedra). The price is the images in the margin: about `(1 + 2m/lx)(1 + 2m/ly)
 //! (1 + 2m/lz)` times the points, 1.3x to 4x for the boxes of the model.
 
-use super::adjacency::Rows;
+use super::adjacency::{Quads, Rows};
 use super::bowyer_watson::{hilbert_index, CloudTriangulation};
 use super::expansion as ex;
 use super::fxhash::FxHashMap;
@@ -206,7 +206,7 @@ enum Round {
     /// The third part marks, per tetrahedron and face (bit k), the entries whose reverse is set too:
     /// the neighbour is itself the representative of its class, so both sides are read off one face
     /// of the cloud.
-    Certified(Vec<[Image; 4]>, Vec<[(u32, Offset); 4]>, Vec<u8>),
+    Certified(Vec<[Image; 4]>, Quads, Vec<u8>),
     Grow([f64; 3]),
 }
 
@@ -282,6 +282,9 @@ fn cloud_round(
     }
     pts.extend(sup);
     let mut tri = CloudTriangulation::new(pts, &fr);
+    // About 6 tetrahedra per point (5.97-5.99 for the perturbed lattices of 10^3-10^5 nodes, 6.5-6.8
+    // for random points): room for that many at once, then in steps of an eighth.
+    tri.reserve(6 * np);
     for p in 0..np as u32 {
         if !tri.insert(&fr, p) {
             return Err(DelaunayError::Failed {
@@ -289,6 +292,7 @@ fn cloud_round(
             });
         }
     }
+    tri.done_inserting();
     // Extract the tetrahedra whose circumcentre lies in the fundamental cell, certify them.
     let cell_lo = [0.0, 0.0, zmin];
     let cell_hi = [lx, ly, zmin + lz];
@@ -375,7 +379,10 @@ fn cloud_round(
     // Adjacency from the cloud where the neighbour is a translate of a certified tetrahedron: then it
     // is the true neighbour (the tetrahedron on the other side of a face is unique). Near the
     // cloud's edge a neighbour may be an artefact of the finite cloud; those faces are paired later.
-    let mut adj = vec![[(u32::MAX, [0i8; 3]); 4]; out.len()];
+    // The candidates are done with (at 10^5 nodes 48 bytes per node at the construction's peak), and
+    // the adjacency is made compact from the start (`Quads`: 20 bytes per tetrahedron, not 32).
+    drop(cand);
+    let mut adj = Quads::from_rows(std::iter::repeat([(u32::MAX, [0i8; 3]); 4]).take(out.len()));
     let mut paired = vec![0u8; out.len()];
     for (c, &(t, tr)) in rep.iter().enumerate() {
         for k in 0..4 {
@@ -395,7 +402,7 @@ fn cloud_round(
             };
             if let Some((cu, tru)) = found {
                 let sh = [0, 1, 2].map(|d| tr[d] - tru[d]);
-                adj[c][k] = (cu, sh);
+                adj.set(c, k, (cu, sh));
                 if rep[cu as usize].0 == u {
                     // The neighbour is its class's representative (same vertex order): the reverse
                     // entry is the face of `u` towards `t`.
@@ -404,7 +411,7 @@ fn cloud_round(
                             reason: format!("cloud adjacency of {t} and {u} is not symmetric"),
                         });
                     };
-                    adj[cu as usize][m] = (c as u32, sh.map(|x| -x));
+                    adj.set(cu as usize, m, (c as u32, sh.map(|x| -x)));
                     paired[c] |= 1 << k;
                     paired[cu as usize] |= 1 << m;
                 }
@@ -420,13 +427,13 @@ fn cloud_round(
 /// normalised vertices. Errors on a face that stays open or is claimed twice.
 fn complete_adjacency(
     tets: &[[Image; 4]],
-    adj: &mut [[(u32, Offset); 4]],
+    adj: &mut Quads,
     paired: &[u8],
 ) -> Result<(), String> {
     const OPEN: u32 = u32::MAX;
     for c in 0..tets.len() {
         for k in 0..4 {
-            let (cu, s) = adj[c][k];
+            let (cu, s) = adj.get(c, k);
             if cu == OPEN || paired[c] & (1 << k) != 0 {
                 continue;
             }
@@ -450,10 +457,10 @@ fn complete_adjacency(
                 ));
             }
             let back = (c as u32, [-s[0], -s[1], -s[2]]);
-            let slot = &mut adj[cu as usize][outside];
+            let slot = adj.get(cu as usize, outside);
             if slot.0 == OPEN {
-                *slot = back;
-            } else if *slot != back {
+                adj.set(cu as usize, outside, back);
+            } else if slot != back {
                 return Err(format!("face {k} of tetrahedron {c} has two neighbours"));
             }
         }
@@ -461,7 +468,7 @@ fn complete_adjacency(
     let mut open: FxHashMap<[Image; 3], (u32, usize, Offset)> = FxHashMap::default();
     for (t, v) in tets.iter().enumerate() {
         for k in 0..4 {
-            if adj[t][k].0 != OPEN {
+            if adj.tet(t, k) != OPEN {
                 continue;
             }
             let (fv, tr) = normalise(FACE[k].map(|m| v[m]));
@@ -472,8 +479,8 @@ fn complete_adjacency(
                 }
                 Some((u, ku, tru)) => {
                     let s = [0, 1, 2].map(|d| tru[d] - tr[d]);
-                    adj[t][k] = (u, s);
-                    adj[u as usize][ku] = (t as u32, [-s[0], -s[1], -s[2]]);
+                    adj.set(t, k, (u, s));
+                    adj.set(u as usize, ku, (t as u32, [-s[0], -s[1], -s[2]]));
                 }
             }
         }
@@ -544,7 +551,7 @@ fn finish(
     zmin: f64,
     gap: f64,
     tets: Vec<[Image; 4]>,
-    mut adj: Vec<[(u32, Offset); 4]>,
+    mut adj: Quads,
     paired: &[u8],
     margin: [f64; 3],
     rounds: usize,
@@ -598,8 +605,12 @@ fn finish(
     complete_adjacency(&tets, &mut adj, paired)
         .map_err(|reason| DelaunayError::Failed { reason })?;
     // Output orientation: det[b-a, c-a, d-a] > 0, i.e. robust's orient3d < 0: swap two vertices.
-    let adjacent =
-        super::adjacency::Adjacency::from_rows(adj.into_iter().map(|a| [a[1], a[0], a[2], a[3]]));
+    // In place (not a second adjacency beside the first).
+    for t in 0..adj.len() {
+        let a = adj.row(t);
+        adj.set_row(t, [a[1], a[0], a[2], a[3]]);
+    }
+    let adjacent = adj;
     let tets: Vec<[Image; 4]> = tets.into_iter().map(|v| [v[1], v[0], v[2], v[3]]).collect();
     // No flat or inverted tetrahedron (Bowyer–Watson guarantees it; checked exactly, it is cheap).
     if let Some(v) = tets
