@@ -671,23 +671,6 @@ impl Connectivity {
         }
     }
 
-    /// The certificate's selection at the stored positions `pos`, listed (what the check at `pos`
-    /// tested; empty without a certificate of these tetrahedra).
-    fn selection_at(&mut self, pos: &[Vec3]) -> Vec<u32> {
-        let mut items = Vec::new();
-        let n_tets = self.tri.tetrahedra().len();
-        if let Some(c) = &self.cert {
-            if c.tol.len() == n_tets && pos.len() == self.wrap_shift.len() {
-                let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
-                let ws = &self.wrap_shift;
-                let current = |i: usize| -> Vec3 { in_frame(pos[i], ws[i], lx, ly) };
-                let (delta, dm) = (&mut self.scratch.0, &mut self.scratch.1);
-                c.select(&self.tri, current, delta, dm, &mut items);
-            }
-        }
-        items
-    }
-
     /// The frame of the predicates at the stored positions `pos` (borrowed).
     fn frame_at<'p>(&self, pos: &'p [Vec3]) -> Frame<'p> {
         Frame {
@@ -699,7 +682,7 @@ impl Connectivity {
 
     /// The local form of the halving in [`Connectivity::move_in_place`], tried first when the move
     /// `from -> to` would invert a tetrahedron (the check at `to` just made; its selection is made again
-    /// here, listed, [`Connectivity::selection_at`]): only the vertices `V` of the tetrahedra inverted at `to` go half-way, every other node
+    /// here, [`Connectivity::test_selection_each`]): only the vertices `V` of the tetrahedra inverted at `to` go half-way, every other node
     /// goes all the way (the state `S1`); then `V` goes the rest ([`Connectivity::finish_locally`]).
     ///
     /// Why only local tests are needed: a predicate without a node of `V` has the same points at `S1`
@@ -730,10 +713,7 @@ impl Connectivity {
         {
             return None;
         }
-        let items = self.selection_at(to);
-        let found = self.test_each(&self.frame_at(to), items.iter().map(|&x| unselected(x)));
-        drop(items);
-        let (inverted, fails) = found?;
+        let (inverted, fails) = self.test_selection_each(to)?;
         // From `from`, or from the triangulation's own positions (read in place: nothing changes
         // them before the midpoint is made).
         let mut in_v = vec![false; n];
@@ -1515,24 +1495,49 @@ impl Connectivity {
         Some(f.insphere_sos([rv[0], rv[1], rv[2], rv[3], Self::stored(ws, far)?]) <= 0)
     }
 
-    /// Every predicate of `items` tested as [`Connectivity::test`] does (faces from the smaller of their
-    /// two tetrahedra), without stopping at an inverted tetrahedron: the inverted tetrahedra and the
-    /// failing faces, or `None` on an inconsistent complex.
-    fn test_each(&self, f: &Frame, items: impl Iterator<Item = (u32, u8)>) -> Option<Tested> {
+    /// Every predicate the certificate selects at the stored positions `pos` tested as
+    /// [`Connectivity::test`] does (faces from the smaller of their two tetrahedra), each as it is
+    /// selected (not listed: up to 40 bytes per node in a halving step at 10^6 nodes), without
+    /// stopping at an inverted tetrahedron: the inverted tetrahedra and the failing faces, or `None` on
+    /// an inconsistent complex. Nothing is tested without a certificate of these tetrahedra.
+    fn test_selection_each(&mut self, pos: &[Vec3]) -> Option<Tested> {
         let (mut inverted, mut fails) = (Vec::new(), Vec::new());
-        for (t, k) in items {
-            if k != 4 && self.tri.adjacent(t as usize, k as usize).0 < t as usize {
-                continue;
-            }
-            if !self.holds(f, t, k)? {
-                if k == 4 {
-                    inverted.push(t);
-                } else {
-                    fails.push((t, k));
-                }
-            }
+        let n_tets = self.tri.tetrahedra().len();
+        let Some(c) = &self.cert else {
+            return Some((inverted, fails));
+        };
+        if c.tol.len() != n_tets || pos.len() != self.wrap_shift.len() {
+            return Some((inverted, fails));
         }
-        Some((inverted, fails))
+        let (mut delta, mut dm) = (
+            std::mem::take(&mut self.scratch.0),
+            std::mem::take(&mut self.scratch.1),
+        );
+        let mut consistent = true;
+        {
+            let this = &*self;
+            let f = this.frame_at(pos);
+            let (lx, ly) = (this.frame.len[0], this.frame.len[1]);
+            let ws = &this.wrap_shift;
+            let current = |i: usize| -> Vec3 { in_frame(pos[i], ws[i], lx, ly) };
+            let mut sink = Sink(|x| {
+                let (t, k) = unselected(x);
+                if !consistent
+                    || (k != 4 && this.tri.adjacent(t as usize, k as usize).0 < t as usize)
+                {
+                    return;
+                }
+                match this.holds(&f, t, k) {
+                    Some(true) => {}
+                    Some(false) if k == 4 => inverted.push(t),
+                    Some(false) => fails.push((t, k)),
+                    None => consistent = false,
+                }
+            });
+            c.select_into(&this.tri, current, &mut delta, &mut dm, &mut sink, true);
+        }
+        self.scratch = (delta, dm);
+        consistent.then_some((inverted, fails))
     }
 
     /// The orientation and the four faces of every tetrahedron of `tets`, tested on `f`: the
