@@ -658,12 +658,7 @@ impl Connectivity {
     }
 
     /// [`Connectivity::repair_from`] when some face fails, else nothing to do (no flips).
-    fn repair_if_any(
-        &mut self,
-        at: &[Vec3],
-        fails: &[(u32, u8)],
-        kinds: &[Kind],
-    ) -> Option<usize> {
+    fn repair_if_any(&mut self, at: &[Vec3], fails: &[(u32, u8)], kinds: &[Kind]) -> Option<usize> {
         if fails.is_empty() {
             Some(0)
         } else {
@@ -1300,9 +1295,9 @@ impl Connectivity {
         let current = |i: usize| -> Vec3 { in_frame(pos[i], ws[i], lx, ly) };
         let n_tets = self.tri.tetrahedra().len();
         let total = 3 * n_tets; // orientations plus faces counted once
-        // Every selected item is tested as it is selected (not listed: at 10^5 nodes the list was 40
-        // bytes per node, up to 80 in a transient): orientations, and faces from the smaller of their
-        // two tetrahedra. Without a certificate, every predicate is.
+                                // Every selected item is tested as it is selected (not listed: at 10^5 nodes the list was 40
+                                // bytes per node, up to 80 in a transient): orientations, and faces from the smaller of their
+                                // two tetrahedra. Without a certificate, every predicate is.
         let (check, tested) = match &self.cert {
             Some(c) if c.tol.len() == n_tets && n_tets <= MAX_SELECTABLE => {
                 let (mut delta, mut dm) = (
@@ -1402,7 +1397,7 @@ impl Connectivity {
                 // certified (it is watched).
                 let n = pos.len();
                 let [last, mut before] = std::mem::take(&mut self.renewed_at);
-                let steady = steadiness(n, &current, &last, &before) > STEADY;
+                let steady = steadiness(n, current, &last, &before) > STEADY;
                 // The positions now in the buffer of the positions before last (not a list more in
                 // the renewal's transient, the steps' memory peak).
                 before.clear();

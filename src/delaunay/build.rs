@@ -425,20 +425,16 @@ fn cloud_round(
 /// with its reverse from one cloud face) fills its reverse (and must agree with it, and the two
 /// tetrahedra must share the face), the faces still open are paired through a hash of their
 /// normalised vertices. Errors on a face that stays open or is claimed twice.
-fn complete_adjacency(
-    tets: &[[Image; 4]],
-    adj: &mut Quads,
-    paired: &[u8],
-) -> Result<(), String> {
+fn complete_adjacency(tets: &[[Image; 4]], adj: &mut Quads, paired: &[u8]) -> Result<(), String> {
     const OPEN: u32 = u32::MAX;
     for c in 0..tets.len() {
-        for k in 0..4 {
+        for (k, face_k) in FACE.iter().enumerate() {
             let (cu, s) = adj.get(c, k);
             if cu == OPEN || paired[c] & (1 << k) != 0 {
                 continue;
             }
             // Face of c opposite k, in cu's frame.
-            let face = FACE[k].map(|m| {
+            let face = face_k.map(|m| {
                 let (nd, o) = tets[c][m];
                 (nd, [o[0] - s[0], o[1] - s[1], o[2] - s[2]])
             });
@@ -467,11 +463,11 @@ fn complete_adjacency(
     }
     let mut open: FxHashMap<[Image; 3], (u32, usize, Offset)> = FxHashMap::default();
     for (t, v) in tets.iter().enumerate() {
-        for k in 0..4 {
+        for (k, face_k) in FACE.iter().enumerate() {
             if adj.tet(t, k) != OPEN {
                 continue;
             }
-            let (fv, tr) = normalise(FACE[k].map(|m| v[m]));
+            let (fv, tr) = normalise(face_k.map(|m| v[m]));
             let key = sorted(fv);
             match open.remove(&key) {
                 None => {

@@ -333,7 +333,10 @@ impl PeriodicDelaunay {
     }
     /// The frame of the predicates for positions `base` (this triangulation's periods and shear):
     /// owned from a `Vec`, borrowed from a slice.
-    pub fn frame<'a>(&self, base: impl Into<std::borrow::Cow<'a, [Vec3]>>) -> predicates::Frame<'a> {
+    pub fn frame<'a>(
+        &self,
+        base: impl Into<std::borrow::Cow<'a, [Vec3]>>,
+    ) -> predicates::Frame<'a> {
         predicates::Frame {
             base: base.into(),
             len: [self.lx, self.ly, self.lz],

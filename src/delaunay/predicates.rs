@@ -39,9 +39,9 @@
 //! translation, so this tie-break is periodic as well. (The build also rejects boxes in which a
 //! triangulation sphere could carry two images of one node, see `DelaunayError::BoxTooSmall`.)
 
-use std::borrow::Cow;
 use super::bowyer_watson::{insphere_bounded, orient3d_bounded};
 use super::expansion::{self as ex, Expansion};
+use std::borrow::Cow;
 use std::cmp::Ordering;
 
 /// A point of the covering space: node index and integer image offset along x, y, z. The offsets are

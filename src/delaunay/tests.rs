@@ -1469,7 +1469,15 @@ fn a_whole_certificate_equals_one_recertified_in_small_batches() {
         t.recertify(&mut batched, batch);
     }
     assert!(batched == whole, "the batched certificate differs");
-    assert!(whole.tol.iter().flatten().filter(|&&x| x > Tol::ZERO).count() > 4 * n_t);
+    assert!(
+        whole
+            .tol
+            .iter()
+            .flatten()
+            .filter(|&&x| x > Tol::ZERO)
+            .count()
+            > 4 * n_t
+    );
 }
 
 /// A whole renewal that keeps lowered tolerances (`renew`) keeps only what the move of the reference
