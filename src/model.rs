@@ -40,7 +40,6 @@ pub struct Model {
     pub(crate) conn_stale: bool,
     pub(crate) force_buf: Vec<Vec3>,
     pub(crate) user_buf: Vec<Vec3>,
-    pub(crate) pos_buf: Vec<Vec3>,
     /// The time-stepping method (forward Euler by default); not stored in checkpoints.
     pub(crate) method: Method,
     /// The displacement bound of one (sub-)step; `None`: the spring cutoff. Not stored in checkpoints.
@@ -78,7 +77,6 @@ impl Model {
         p.within("ws", |p| self.ws.heap(p));
         p.vec("force_buf", &self.force_buf);
         p.vec("user_buf", &self.user_buf);
-        p.vec("pos_buf", &self.pos_buf);
         p.within("rk", |p| self.rk.heap(p));
         p.within("mixed_edges", |p| self.mixed_edges.heap(p));
         p
@@ -102,7 +100,6 @@ impl Model {
             conn_stale: false,
             force_buf: Vec::new(),
             user_buf: Vec::new(),
-            pos_buf: Vec::new(),
             method: Method::Euler,
             max_displacement: None,
             rk: RkWork::default(),

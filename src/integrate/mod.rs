@@ -167,7 +167,7 @@ impl Model {
         let mut f = std::mem::take(&mut self.force_buf);
         f.resize(n, [0.0; 3]);
         let r = self.total_forces(&mut f);
-        let r = r.and_then(|_| self.advance_positions(&f));
+        let r = r.and_then(|_| self.advance_positions(&mut f));
         self.force_buf = f;
         r
     }
@@ -218,26 +218,18 @@ impl Model {
         result
     }
 
-    /// `r <- r + (dt/nu) F` (with the z anchor and pins), then wrap and advance time.
-    fn advance_positions(&mut self, f: &[Vec3]) -> Result<()> {
+    /// `r <- r + (dt/nu) F` (with the z anchor and pins), then wrap and advance time. The new
+    /// positions are written over the forces `f` (a scratch buffer: `model_forces` zeroes it first),
+    /// not into a second list (24 bytes per node). On error the tissue is unchanged.
+    fn advance_positions(&mut self, f: &mut [Vec3]) -> Result<()> {
         let p = *self.tissue.params();
         let h = p.dt / p.nu;
-        let kinds = self.tissue.kinds();
-        let anchor = z_anchor_force(self.options.z_anchor, f, kinds);
-        let mut next = std::mem::take(&mut self.pos_buf);
-        next.clear();
-        next.extend(
-            self.tissue
-                .positions()
-                .iter()
-                .zip(f)
-                .map(|(r, v)| [r[0] + h * v[0], r[1] + h * v[1], r[2] + h * (v[2] - anchor)]),
-        );
-        let r =
-            methods::check_displacement(self.tissue.positions(), &next, self.max_displacement())
-                .and_then(|_| self.commit_positions(&mut next));
-        self.pos_buf = next;
-        r?;
+        let anchor = z_anchor_force(self.options.z_anchor, f, self.tissue.kinds());
+        for (v, r) in f.iter_mut().zip(self.tissue.positions()) {
+            *v = [r[0] + h * v[0], r[1] + h * v[1], r[2] + h * (v[2] - anchor)];
+        }
+        methods::check_displacement(self.tissue.positions(), f, self.max_displacement())?;
+        self.commit_positions(f)?;
         self.tissue.advance(p.dt, 1);
         Ok(())
     }
