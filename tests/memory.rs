@@ -1,7 +1,7 @@
 //! Issue 7's memory budget, guarded: what the model keeps on the heap (`Model::heap_parts`, the list
 //! `epi-bench --only memory` prints) stays under 1 KiB per node on the `[44,46,3,1]` sheet (10,120
 //! nodes) after the scale section's 12 steps. It was 1143 B per node at 10^5 nodes at session 15's end
-//! and 950 after session 16; the resident memory, measured by `epi-bench --only scale` (not here: a
+//! and 926 after session 16; the resident memory, measured by `epi-bench --only scale` (not here: a
 //! timed or process-level figure is a benchmark's), is this plus the allocator's free chunks.
 
 use epithelium::{new_lattice, LatticeSize, Model, Params};
