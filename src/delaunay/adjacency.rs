@@ -150,6 +150,40 @@ impl Quads {
         a
     }
 
+    /// `len` rows of four copies of `entry` (the construction's unset adjacency), without encoding
+    /// each entry.
+    pub fn filled(len: usize, entry: Neighbour) -> Quads {
+        let mut a = Quads {
+            tet: vec![[entry.0; 4]; len],
+            code: Vec::new(),
+            wide: FxHashMap::default(),
+        };
+        match encode(entry.1) {
+            Some(c) => a.code = vec![[c; 4]; len],
+            None => {
+                a.code = vec![[WIDE; 4]; len];
+                for t in 0..len {
+                    for k in 0..4 {
+                        a.wide.insert((t as u32, k as u8), entry.1);
+                    }
+                }
+            }
+        }
+        a
+    }
+
+    /// Swaps entries `j` and `k` of row `t` (the construction's change of vertex order).
+    pub fn swap_entries(&mut self, t: usize, j: usize, k: usize) {
+        let (ej, ek) = (self.get(t, j), self.get(t, k));
+        if self.code[t][j] == WIDE || self.code[t][k] == WIDE {
+            self.set(t, j, ek);
+            self.set(t, k, ej);
+        } else {
+            self.tet[t].swap(j, k);
+            self.code[t].swap(j, k);
+        }
+    }
+
     /// The number of tetrahedra.
     #[inline]
     pub fn len(&self) -> usize {
@@ -336,5 +370,33 @@ mod tests {
         assert!(a.wide.keys().all(|&(t, _)| (t as usize) < 40));
         assert_eq!(a, Adjacency::from_rows(want.iter().copied()));
         assert_eq!(a.get_row(40), None);
+        // Swapping two entries of each row, coded and wide alike, is the row with the two swapped.
+        for t in 0..a.len() {
+            a.swap_entries(t, 0, 1);
+            want[t].swap(0, 1);
+            a.swap_entries(t, 3, 1);
+            want[t].swap(3, 1);
+        }
+        assert!(a.rows().eq(want.iter().copied()));
+        assert!(
+            a.wide.len()
+                == want
+                    .iter()
+                    .flatten()
+                    .filter(|e| encode(e.1).is_none())
+                    .count()
+        );
+    }
+
+    /// `filled` equals the same rows pushed one by one, for a coded and for a wide entry.
+    #[test]
+    fn filled_rows_equal_pushed_rows() {
+        for entry in [(u32::MAX, [0, 0, 0]), (7, [1, -2, 2]), (3, [40, 0, -9])] {
+            let f = Quads::filled(5, entry);
+            let p = Quads::from_rows(std::iter::repeat([entry; 4]).take(5));
+            assert_eq!(f, p);
+            assert_eq!(f.wide.len(), p.wide.len());
+            assert!(f.rows().all(|r| r == [entry; 4]));
+        }
     }
 }

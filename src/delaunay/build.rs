@@ -382,7 +382,7 @@ fn cloud_round(
     // The candidates are done with (at 10^5 nodes 48 bytes per node at the construction's peak), and
     // the adjacency is made compact from the start (`Quads`: 20 bytes per tetrahedron, not 32).
     drop(cand);
-    let mut adj = Quads::from_rows(std::iter::repeat([(u32::MAX, [0i8; 3]); 4]).take(out.len()));
+    let mut adj = Quads::filled(out.len(), (u32::MAX, [0i8; 3]));
     let mut paired = vec![0u8; out.len()];
     for (c, &(t, tr)) in rep.iter().enumerate() {
         for k in 0..4 {
@@ -603,8 +603,7 @@ fn finish(
     // Output orientation: det[b-a, c-a, d-a] > 0, i.e. robust's orient3d < 0: swap two vertices.
     // In place (not a second adjacency beside the first).
     for t in 0..adj.len() {
-        let a = adj.row(t);
-        adj.set_row(t, [a[1], a[0], a[2], a[3]]);
+        adj.swap_entries(t, 0, 1);
     }
     let adjacent = adj;
     let tets: Vec<[Image; 4]> = tets.into_iter().map(|v| [v[1], v[0], v[2], v[3]]).collect();
