@@ -1153,23 +1153,30 @@ impl Connectivity {
         // The triangulation's edges that do not cross the z gap, moved to the stored frame (not kept
         // in the triangulation's frame too: at 10^5 nodes that copy was 99 bytes per node).
         let periodic = self.tri.edges().iter().filter_map(|e| e.periodic_edge());
-        // Counted first: room for exactly these (plus 1/64 for the growth of a dividing tissue), not
-        // the doubling growth of an extend from a filter (up to 2x) nor room for the edges across the
-        // z gap too (at 10^5 nodes 11 bytes per node). A capacity left far above that (the tissue
-        // shrank) is given back.
-        let m = self.tri.edges().iter().filter(|e| !e.crosses_gap()).count();
-        if self.edges.capacity() > m + m / 16 + 64 {
-            self.edges = Vec::new();
+        // Room for exactly these (plus 1/64 for the growth of a dividing tissue), not the doubling
+        // growth of an extend from a filter (up to 2x) nor room for the edges across the z gap too (at
+        // 10^5 nodes 11 bytes per node). Counted only when there is no room yet (a pass over every
+        // edge after each repair and wrap otherwise); beyond the room kept it grows by 1/64, and a
+        // room left far above the count (the tissue shrank) is given back.
+        if self.edges.capacity() == 0 {
+            let m = self.tri.edges().iter().filter(|e| !e.crosses_gap()).count();
+            self.edges.reserve_exact(m + m / 64);
         }
-        self.edges.reserve_exact(m + m / 64);
-        self.edges.extend(periodic.map(|e| {
+        for e in periodic {
+            if self.edges.len() == self.edges.capacity() {
+                self.edges.reserve_exact(self.edges.len() / 64 + 64);
+            }
             let (si, sj) = (ws[e.i as usize], ws[e.j as usize]);
-            PeriodicEdge {
+            self.edges.push(PeriodicEdge {
                 i: e.i,
                 j: e.j,
                 shift: [e.shift[0] - sj[0] + si[0], e.shift[1] - sj[1] + si[1]],
-            }
-        }));
+            });
+        }
+        let m = self.edges.len();
+        if self.edges.capacity() > m + m / 16 + 64 {
+            self.edges.shrink_to(m + m / 64);
+        }
         if let Some(c) = &self.cells {
             // Cell-cell edges from the cells-only triangulation (its nodes mapped, in the same stored
             // frame), edges with a ghost end from this one; canonical order.
