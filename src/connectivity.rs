@@ -62,6 +62,10 @@ pub struct Connectivity {
     /// nodes are heading; empty when unknown (before them, after a rebuild). In `f32`: only a
     /// prediction is made from them.
     renewed_at: [Vec<Pos32>; 2],
+    /// After a check that found the triangulation invalid at its positions: its tests of every item of
+    /// its selection, the inverted tetrahedra and the failing faces (`None` on an inconsistent
+    /// complex), from which a local halving starts.
+    at_invalid: Option<Tested>,
 }
 
 /// What the self-audit of a connectivity found: see [`Connectivity::set_audit`].
@@ -199,20 +203,28 @@ enum Check {
     Invalid,
 }
 
-/// Exact tests made one by one ([`Connectivity::test_item`]): the failing faces, whether an
-/// orientation failed (or the complex is inconsistent), and how many items were handed in.
+/// Exact tests made one by one ([`Connectivity::test_item`]): the failing faces, the inverted
+/// tetrahedra, whether the complex is inconsistent (a face without a vertex across), and how many
+/// items were handed in.
 #[derive(Default)]
 struct Tests {
     fails: Vec<(u32, u8)>,
-    invalid: bool,
+    inverted: Vec<u32>,
+    inconsistent: bool,
     items: usize,
 }
 
 impl Tests {
+    /// Whether the triangulation is not valid at the positions: an inverted tetrahedron, or an
+    /// inconsistent complex.
+    fn invalid(&self) -> bool {
+        self.inconsistent || !self.inverted.is_empty()
+    }
+
     /// The check's answer: the failing faces in increasing order (the repair starts from them), whatever
     /// the order of the items.
     fn outcome(mut self) -> Check {
-        if self.invalid {
+        if self.invalid() {
             Check::Invalid
         } else if self.fails.is_empty() {
             Check::Delaunay
@@ -422,6 +434,7 @@ impl Connectivity {
             audit: None,
             local_halving_tets: LOCAL_HALVING_TETS,
             renewed_at: [Vec::new(), Vec::new()],
+            at_invalid: None,
         };
         c.resurface(kinds, None);
         c.reframe();
@@ -676,8 +689,8 @@ impl Connectivity {
     }
 
     /// The local form of the halving in [`Connectivity::move_in_place`], tried first when the move
-    /// `from -> to` would invert a tetrahedron (the check at `to` just made; its selection is made again
-    /// here, [`Connectivity::test_selection_each`]): only the vertices `V` of the tetrahedra inverted at `to` go half-way, every other node
+    /// `from -> to` would invert a tetrahedron (the check at `to` just made, whose tests of its whole
+    /// selection it left in `at_invalid`): only the vertices `V` of the tetrahedra inverted at `to` go half-way, every other node
     /// goes all the way (the state `S1`); then `V` goes the rest ([`Connectivity::finish_locally`]).
     ///
     /// Why only local tests are needed: a predicate without a node of `V` has the same points at `S1`
@@ -708,7 +721,8 @@ impl Connectivity {
         {
             return None;
         }
-        let (inverted, fails) = self.test_selection_each(to)?;
+        // The check at `to` just made tested every item of its selection (`at_invalid`).
+        let (inverted, fails) = self.at_invalid.take()?;
         // From `from`, or from the triangulation's own positions (read in place: nothing changes
         // them before the midpoint is made).
         let mut in_v = vec![false; n];
@@ -1295,16 +1309,18 @@ impl Connectivity {
         if pos.len() != self.wrap_shift.len() {
             return Check::Invalid;
         }
+        self.at_invalid = None;
         let f = self.frame_at(pos);
         let (lx, ly) = (self.frame.len[0], self.frame.len[1]);
         let ws = &self.wrap_shift;
         // Node i's position in the triangulation's frame (rounded; only compared with the tolerances).
         let current = |i: usize| -> Vec3 { in_frame(pos[i], ws[i], lx, ly) };
         let n_tets = self.tri.tetrahedra().len();
-        let total = 3 * n_tets; // orientations plus faces counted once
-                                // Every selected item is tested as it is selected (not listed: at 10^5 nodes the list was 40
-                                // bytes per node, up to 80 in a transient): orientations, and faces from the smaller of their
-                                // two tetrahedra. Without a certificate, every predicate is.
+        // Orientations plus faces counted once.
+        let total = 3 * n_tets;
+        // Every selected item is tested as it is selected (not listed: at 10^5 nodes the list was 40
+        // bytes per node, up to 80 in a transient): orientations, and faces from the smaller of their
+        // two tetrahedra. Without a certificate, every predicate is.
         let (check, tested) = match &self.cert {
             Some(c) if c.tol.len() == n_tets && n_tets <= MAX_SELECTABLE => {
                 let (mut delta, mut dm) = (
@@ -1329,7 +1345,14 @@ impl Connectivity {
                     Scan::Full => {}
                 }
                 let items = run.items;
-                (run.outcome(), items)
+                if run.invalid() {
+                    // Every selected item was tested: the inverted tetrahedra and failing faces are
+                    // what a local halving starts from (none on an inconsistent complex).
+                    self.at_invalid = (!run.inconsistent).then_some((run.inverted, run.fails));
+                    (Check::Invalid, items)
+                } else {
+                    (run.outcome(), items)
+                }
             }
             _ => {
                 let all = (0..n_tets as u32).flat_map(|t| (0..5u8).map(move |k| (t, k)));
@@ -1337,7 +1360,10 @@ impl Connectivity {
                     .flat_map(|t| (0..4).map(move |k| (t, k)))
                     .filter(|&(t, k)| self.tri.adjacent(t, k).0 >= t)
                     .count();
-                (self.test(&f, all), n_tets + faces_owned)
+                let check = self.test(&f, all);
+                // Nothing selected: a local halving finds no inverted tetrahedron to start from.
+                self.at_invalid = Some((Vec::new(), Vec::new()));
+                (check, n_tets + faces_owned)
             }
         };
         if self.audit.is_some() {
@@ -1497,51 +1523,6 @@ impl Connectivity {
         Some(f.insphere_sos([rv[0], rv[1], rv[2], rv[3], Self::stored(ws, far)?]) <= 0)
     }
 
-    /// Every predicate the certificate selects at the stored positions `pos` tested as
-    /// [`Connectivity::test`] does (faces from the smaller of their two tetrahedra), each as it is
-    /// selected (not listed: up to 40 bytes per node in a halving step at 10^6 nodes), without
-    /// stopping at an inverted tetrahedron: the inverted tetrahedra and the failing faces, or `None` on
-    /// an inconsistent complex. Nothing is tested without a certificate of these tetrahedra.
-    fn test_selection_each(&mut self, pos: &[Vec3]) -> Option<Tested> {
-        let (mut inverted, mut fails) = (Vec::new(), Vec::new());
-        let n_tets = self.tri.tetrahedra().len();
-        let Some(c) = &self.cert else {
-            return Some((inverted, fails));
-        };
-        if c.tol.len() != n_tets || pos.len() != self.wrap_shift.len() {
-            return Some((inverted, fails));
-        }
-        let (mut delta, mut dm) = (
-            std::mem::take(&mut self.scratch.0),
-            std::mem::take(&mut self.scratch.1),
-        );
-        let mut consistent = true;
-        {
-            let this = &*self;
-            let f = this.frame_at(pos);
-            let (lx, ly) = (this.frame.len[0], this.frame.len[1]);
-            let ws = &this.wrap_shift;
-            let current = |i: usize| -> Vec3 { in_frame(pos[i], ws[i], lx, ly) };
-            let mut sink = Sink(|x| {
-                let (t, k) = unselected(x);
-                if !consistent
-                    || (k != 4 && this.tri.adjacent(t as usize, k as usize).0 < t as usize)
-                {
-                    return;
-                }
-                match this.holds(&f, t, k) {
-                    Some(true) => {}
-                    Some(false) if k == 4 => inverted.push(t),
-                    Some(false) => fails.push((t, k)),
-                    None => consistent = false,
-                }
-            });
-            c.select_into(&this.tri, current, &mut delta, &mut dm, &mut sink, true);
-        }
-        self.scratch = (delta, dm);
-        consistent.then_some((inverted, fails))
-    }
-
     /// The orientation and the four faces of every tetrahedron of `tets`, tested on `f`: the
     /// inverted ones and the failing faces, each named from the smaller of its two tetrahedra (as
     /// [`Connectivity::test`] names them), or `None` on an inconsistent complex.
@@ -1581,25 +1562,29 @@ impl Connectivity {
         let mut run = Tests::default();
         for (t, k) in items {
             self.test_item(f, t, k, &mut run);
-            if run.invalid {
+            if run.invalid() {
                 break;
             }
         }
         run.outcome()
     }
 
-    /// One item of [`Connectivity::test`] into `run` (nothing once it is invalid; a face only from the
-    /// smaller of its two tetrahedra).
+    /// One item of [`Connectivity::test`] into `run` (nothing once the complex is found inconsistent;
+    /// a face only from the smaller of its two tetrahedra). After an inverted tetrahedron the items are
+    /// still tested: the check's streamed selection goes on to every item, which a local halving reads
+    /// (`at_invalid`).
     #[inline]
     fn test_item(&self, f: &Frame, t: u32, k: u8, run: &mut Tests) {
         run.items += 1;
-        if run.invalid || (k != 4 && self.tri.adjacent(t as usize, k as usize).0 < t as usize) {
+        if run.inconsistent || (k != 4 && self.tri.adjacent(t as usize, k as usize).0 < t as usize)
+        {
             return;
         }
         match self.holds(f, t, k) {
             Some(true) => {}
-            Some(false) if k != 4 => run.fails.push((t, k)),
-            _ => run.invalid = true,
+            Some(false) if k == 4 => run.inverted.push(t),
+            Some(false) => run.fails.push((t, k)),
+            None => run.inconsistent = true,
         }
     }
 
