@@ -45,7 +45,7 @@ fn the_models_heap_stays_under_a_kibibyte_per_node() {
     }
     let total = parts.total() as f64 / n as f64;
     let mut largest = parts.parts.clone();
-    largest.sort_by(|a, b| b.1.cmp(&a.1));
+    largest.sort_by_key(|p| std::cmp::Reverse(p.1));
     assert!(
         total <= 1024.0,
         "{total:.1} B per node on the heap; the largest: {:?}",

@@ -371,11 +371,11 @@ mod tests {
         assert_eq!(a, Adjacency::from_rows(want.iter().copied()));
         assert_eq!(a.get_row(40), None);
         // Swapping two entries of each row, coded and wide alike, is the row with the two swapped.
-        for t in 0..a.len() {
+        for (t, w) in want.iter_mut().enumerate() {
             a.swap_entries(t, 0, 1);
-            want[t].swap(0, 1);
+            w.swap(0, 1);
             a.swap_entries(t, 3, 1);
-            want[t].swap(3, 1);
+            w.swap(3, 1);
         }
         assert!(a.rows().eq(want.iter().copied()));
         assert!(
