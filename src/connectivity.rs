@@ -2100,6 +2100,54 @@ mod tests {
         );
     }
 
+    /// Wraps of some nodes only (`apply_wraps_of`, what a step lists), with the cells-only
+    /// triangulation on: the same edges and `S^E` as the dense form (`apply_wraps`) and, up to order,
+    /// as a fresh build at the wrapped positions, and the refresh after them keeps it so.
+    #[test]
+    fn the_wraps_of_a_few_nodes_equal_a_fresh_build_with_cells() {
+        let t = lattice_8_10_2_1(0.1);
+        let (bx, z_gap, kinds) = (t.periodic_box(), t.params().z_gap, t.kinds().to_vec());
+        let inside = t.positions().to_vec();
+        // Nodes 3, 17 (a cell or a ghost alike) and every tenth one start a period to the right (x in
+        // [lx, 2 lx)) or above (y): their wraps bring them into the box.
+        let moved: Vec<(u32, Shift)> = (0..inside.len() as u32)
+            .filter(|&k| k == 3 || k == 17 || k % 10 == 0)
+            .map(|k| (k, if k % 20 == 0 { [0, 1] } else { [1, 0] }))
+            .collect();
+        let mut outside = inside.clone();
+        for &(k, s) in &moved {
+            let p = &mut outside[k as usize];
+            p[0] += s[0] as f64 * bx.lx;
+            p[1] += s[1] as f64 * bx.ly;
+        }
+        let mut sparse = Connectivity::build(&outside, &kinds, bx, z_gap).unwrap();
+        sparse
+            .set_cell_triangulation(true, &outside, &kinds, z_gap)
+            .unwrap();
+        let mut dense = sparse.clone();
+        sparse.apply_wraps_of(&moved);
+        let mut all = vec![[0, 0]; inside.len()];
+        for &(k, s) in &moved {
+            all[k as usize] = s;
+        }
+        dense.apply_wraps(&all);
+        assert!(sparse.edges() == dense.edges() && sparse.surface() == dense.surface());
+        assert_eq!(sparse.wrap_shift, dense.wrap_shift);
+        let mut fresh = Connectivity::build(&inside, &kinds, bx, z_gap).unwrap();
+        fresh
+            .set_cell_triangulation(true, &inside, &kinds, z_gap)
+            .unwrap();
+        let sorted = |e: &[PeriodicEdge]| {
+            let mut e = e.to_vec();
+            e.sort();
+            e
+        };
+        assert_eq!(sorted(fresh.edges()), sorted(sparse.edges()));
+        assert_eq!(fresh.surface().len(), sparse.surface().len());
+        sparse.refresh(&inside, &kinds).unwrap();
+        assert_eq!(sorted(fresh.edges()), sorted(sparse.edges()));
+    }
+
     fn halved_moves(local_halving_tets: usize) -> CheckStats {
         use rand::SeedableRng;
         let t = lattice_8_10_2_1(0.1);
