@@ -591,8 +591,17 @@ impl PeriodicDelaunay {
     ) -> Vec<u32> {
         let count = slots.len(self.tets.len());
         let is_kept = |t: usize, k: usize| kept.is_some_and(|m| m[t] & (1 << k) != 0);
-        c.tol.resize(self.tets.len(), [Tol::ZERO; 5]);
-        c.tmin.resize(self.tets.len(), Tol::ZERO);
+        // Grown with an eighth to spare when the tetrahedra outgrow the room (`resize` alone may double
+        // it).
+        let n_t = self.tets.len();
+        if c.tol.capacity() < n_t {
+            c.tol.reserve_exact(n_t - c.tol.len() + n_t / 8);
+        }
+        if c.tmin.capacity() < n_t {
+            c.tmin.reserve_exact(n_t - c.tmin.len() + n_t / 8);
+        }
+        c.tol.resize(n_t, [Tol::ZERO; 5]);
+        c.tmin.resize(n_t, Tol::ZERO);
         let frame = self.frame(std::mem::take(&mut c.reference));
         let top = c.top;
         // A face between two slots is written by the later one (its value overwrites the earlier's):
