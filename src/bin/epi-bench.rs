@@ -608,7 +608,7 @@ fn bench_scale(b: &Budget) -> Result<(), String> {
          after 2 warm-up steps"
     );
     println!(
-        "  {:<16} {:>8} {:>8} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9} {:>10} {:>10}",
+        "  {:<16} {:>8} {:>8} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9} {:>10} {:>10} {:>10}",
         "size",
         "nodes",
         "build s",
@@ -619,7 +619,8 @@ fn bench_scale(b: &Budget) -> Result<(), String> {
         "integr",
         "events",
         "B/node",
-        "peak"
+        "peak",
+        "heap"
     );
     for &(nx, ny) in sizes {
         // Each size in a process of its own (this program, `--scale-size NX NY`), so that its memory
@@ -640,7 +641,9 @@ fn bench_scale(b: &Budget) -> Result<(), String> {
     }
     println!(
         "  (total: wall time of Model::step per node-step; B/node: resident memory added by building and \
-         stepping the model, per node, and peak: the most it reached; each size in a new process)"
+         stepping the model, per node, and peak: the most it reached (both include a fixed ~1.3-1.5 MB, \
+         mostly the program's code pages first touched); heap: what the model keeps allocated, per node \
+         (Model::heap_parts, --only memory); each size in a new process)"
     );
     Ok(())
 }
@@ -669,9 +672,10 @@ fn scale_row(nx: u32, ny: u32) -> Result<(), String> {
     let after = m.step_times();
     let rss = rss_bytes().saturating_sub(rss0);
     let peak = status_bytes("VmHWM:").saturating_sub(rss0);
+    let heap = m.heap_parts().total();
     let per = |x: f64| x / (steps as f64 * n as f64) * 1e9;
     println!(
-        "  {:<16} {:>8} {:>8.2} {:>6} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>10.0} {:>10.0}",
+        "  {:<16} {:>8} {:>8.2} {:>6} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>10.0} {:>10.0} {:>10.1}",
         fmt_size(&s),
         n,
         build,
@@ -682,7 +686,8 @@ fn scale_row(nx: u32, ny: u32) -> Result<(), String> {
         per(after.integration - before.integration),
         per(after.events - before.events),
         rss as f64 / n as f64,
-        peak as f64 / n as f64
+        peak as f64 / n as f64,
+        heap as f64 / n as f64
     );
     Ok(())
 }
