@@ -1177,9 +1177,7 @@ impl Connectivity {
             self.edges.reserve_exact(m + m / 64);
         }
         for e in periodic {
-            if self.edges.len() == self.edges.capacity() {
-                self.edges.reserve_exact(self.edges.len() / 64 + 64);
-            }
+            crate::memory::grow_if_full(&mut self.edges, 64, 64);
             let (si, sj) = (ws[e.i as usize], ws[e.j as usize]);
             self.edges.push(PeriodicEdge {
                 i: e.i,

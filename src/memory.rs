@@ -36,3 +36,23 @@ impl HeapParts {
         self.parts.iter().map(|p| p.1).sum()
     }
 }
+
+/// Before a push onto `v`: when it is full, room for `v.len() / div + min` more. The large lists grow
+/// by a fraction this way, not by `Vec`'s doubling, which can leave up to half of a list's room unused
+/// (a large block grows in place: `mremap`). Lists kept in lockstep (the same length and the same
+/// calls) keep the same room.
+#[inline]
+pub(crate) fn grow_if_full<T>(v: &mut Vec<T>, div: usize, min: usize) {
+    if v.len() == v.capacity() {
+        v.reserve_exact(v.len() / div + min);
+    }
+}
+
+/// Before `v` is resized to `len`: when its room is short of `len`, room for `len` and `len / div`
+/// more (not `resize`'s doubling).
+#[inline]
+pub(crate) fn room_for<T>(v: &mut Vec<T>, len: usize, div: usize) {
+    if v.capacity() < len {
+        v.reserve_exact(len - v.len() + len / div);
+    }
+}

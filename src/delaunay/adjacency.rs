@@ -308,13 +308,10 @@ impl Quads {
 
     /// Appends a tetrahedron's row.
     pub fn push(&mut self, row: [Neighbour; 4]) {
-        if self.tet.len() == self.tet.capacity() {
-            // Grown by an eighth, not doubled: a flip that adds a tetrahedron to a full list left
-            // room for as many again (at 10^6 nodes 96 + 24 bytes per node for each of the two lists).
-            let more = self.tet.len() / 8 + 16;
-            self.tet.reserve_exact(more);
-            self.code.reserve_exact(more);
-        }
+        // Grown by an eighth, not doubled: a flip that adds a tetrahedron to a full list left room
+        // for as many again (at 10^6 nodes 96 + 24 bytes per node for each of the two lists).
+        crate::memory::grow_if_full(&mut self.tet, 8, 16);
+        crate::memory::grow_if_full(&mut self.code, 8, 16);
         self.tet.push([0; 4]);
         self.code.push([0; 4]);
         self.set_row(self.len() - 1, row);

@@ -11,6 +11,7 @@
 //! triangulation, are the same as with the exact predicates alone.
 
 use super::predicates::{Frame, Image};
+use crate::memory::grow_if_full;
 
 pub(crate) const NONE: u32 = u32::MAX;
 const U: f64 = f64::EPSILON * 0.5;
@@ -429,13 +430,13 @@ impl CloudTriangulation {
             self.alive[t as usize] = true;
             t
         } else {
-            if self.verts.len() == self.verts.capacity() {
-                // Grown by an eighth, not doubled: at most 12% of the slots unused when the last
-                // points are in (doubling left up to half of them, 37 bytes each, about 6 per cloud
-                // point: the construction's memory peak). A large block grows in place (`mremap`).
-                let more = (self.verts.len() / 8).max(1024);
-                self.reserve(more);
-            }
+            // Grown by an eighth, not doubled: at most 12% of the slots unused when the last points
+            // are in (doubling left up to half of them, 37 bytes each, about 6 per cloud point: the
+            // construction's memory peak).
+            grow_if_full(&mut self.verts, 8, 1024);
+            grow_if_full(&mut self.nbr, 8, 1024);
+            grow_if_full(&mut self.alive, 8, 1024);
+            grow_if_full(&mut self.stamp, 8, 1024);
             self.verts.push(v);
             self.nbr.push(n);
             self.alive.push(true);

@@ -594,12 +594,8 @@ impl PeriodicDelaunay {
         // Grown with an eighth to spare when the tetrahedra outgrow the room (`resize` alone may double
         // it).
         let n_t = self.tets.len();
-        if c.tol.capacity() < n_t {
-            c.tol.reserve_exact(n_t - c.tol.len() + n_t / 8);
-        }
-        if c.tmin.capacity() < n_t {
-            c.tmin.reserve_exact(n_t - c.tmin.len() + n_t / 8);
-        }
+        crate::memory::room_for(&mut c.tol, n_t, 8);
+        crate::memory::room_for(&mut c.tmin, n_t, 8);
         c.tol.resize(n_t, [Tol::ZERO; 5]);
         c.tmin.resize(n_t, Tol::ZERO);
         let frame = self.frame(std::mem::take(&mut c.reference));
