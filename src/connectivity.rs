@@ -296,10 +296,7 @@ fn stored_midpoint(p: Vec3, q: Vec3, s: Shift, lx: f64, ly: f64) -> Vec3 {
 
 /// Positions in the stored frame, in the triangulation's frame.
 fn in_frames(pos: &[Vec3], ws: &[Shift], lx: f64, ly: f64) -> Vec<Vec3> {
-    pos.iter()
-        .zip(ws)
-        .map(|(&p, &s)| in_frame(p, s, lx, ly))
-        .collect()
+    into_frame(pos.to_vec(), ws, lx, ly)
 }
 
 /// [`in_frames`] in place: the stored positions `pos` moved to the triangulation's frame (not a second
@@ -690,8 +687,9 @@ impl Connectivity {
 
     /// The local form of the halving in [`Connectivity::move_in_place`], tried first when the move
     /// `from -> to` would invert a tetrahedron (the check at `to` just made, whose tests of its whole
-    /// selection it left in `at_invalid`): only the vertices `V` of the tetrahedra inverted at `to` go half-way, every other node
-    /// goes all the way (the state `S1`); then `V` goes the rest ([`Connectivity::finish_locally`]).
+    /// selection it left in `at_invalid`): only the vertices `V` of the tetrahedra inverted at `to` go
+    /// half-way, every other node goes all the way (the state `S1`); then `V` goes the rest
+    /// ([`Connectivity::finish_locally`]).
     ///
     /// Why only local tests are needed: a predicate without a node of `V` has the same points at `S1`
     /// as at `to`, so the selection's tests at `to` (every one made, not stopped at the first inverted
@@ -779,9 +777,9 @@ impl Connectivity {
     /// `to` (of which only the `movers`, all nodes when `None`, were not there already). The tetrahedra
     /// around the movers are tested there; one inverted adds its vertices (movers only) to `half`, or,
     /// when they are all halved already, the halved nodes go half as far (a quarter of the way, ...),
-    /// and the state is tried again, up to `S1_TRIES` times. Returns the state (stored frame) with the failing faces found around the movers; `None` when no try is free of
-    /// inversions, `half` grows past an eighth of the nodes or the complex is inconsistent (the
-    /// triangulation is unchanged).
+    /// and the state is tried again, up to `S1_TRIES` times. Returns the state (stored frame) with the
+    /// failing faces found around the movers; `None` when no try is free of inversions, `half` grows
+    /// past an eighth of the nodes or the complex is inconsistent (the triangulation is unchanged).
     fn local_midpoint(
         &self,
         start: &[Vec3],
@@ -1359,8 +1357,10 @@ impl Connectivity {
                     .filter(|&(t, k)| self.tri.adjacent(t, k).0 >= t)
                     .count();
                 let check = self.test(&f, all);
-                // Nothing selected: a local halving finds no inverted tetrahedron to start from.
-                self.at_invalid = Some((Vec::new(), Vec::new()));
+                if matches!(check, Check::Invalid) {
+                    // Nothing selected: a local halving finds no inverted tetrahedron to start from.
+                    self.at_invalid = Some((Vec::new(), Vec::new()));
+                }
                 (check, n_tets + faces_owned)
             }
         };

@@ -132,13 +132,11 @@ impl Certificate {
         dm: &mut Vec<Tol>,
         out: &mut Vec<u32>,
     ) -> Option<(usize, Scan, usize)> {
-        out.clear();
-        self.select_into(tri, current, delta, dm, out, true)
+        self.select_scan(tri, current, delta, dm, out, true)
     }
 
     /// [`Certificate::select`]; with `local` false, always by looking at every tetrahedron (what the
     /// shortcuts must agree with).
-    #[cfg(test)]
     pub(crate) fn select_scan(
         &self,
         tri: &PeriodicDelaunay,
@@ -407,17 +405,19 @@ impl Tol {
     /// The largest `Tol` at most `x >= 0` (0 for a negative `x` or NaN).
     #[inline]
     pub fn down(x: f64) -> Tol {
+        // Not positive, or NaN.
+        if x.is_nan() || x <= 0.0 {
+            return Tol::ZERO;
+        }
+        // `x` rounded down to an `f32` (`f > x` only when the rounding went up, and then `f > 0`),
+        // then its upper half (truncation rounds a positive value down).
         let f = x as f32;
         let f = if f as f64 > x {
-            f32::from_bits(f.to_bits().wrapping_sub(1))
+            f32::from_bits(f.to_bits() - 1)
         } else {
             f
         };
-        if f.is_nan() || f <= 0.0 {
-            Tol::ZERO
-        } else {
-            Tol((f.to_bits() >> 16) as u16)
-        }
+        Tol((f.to_bits() >> 16) as u16)
     }
 
     /// The smallest `Tol` at least `x >= 0` (infinite beyond `f32`'s range, and for NaN).

@@ -623,8 +623,9 @@ impl Frame<'_> {
     }
 
     /// [`Frame::insphere_tolerance`] of `N` quintuples at once, the same result for each (bit for bit):
-    /// the gradient enclosures side by side ([`FeLanes`]). Always inlined: the renewals' hot loop
-    /// (out of line, it cost them ~25% more at 10^5 nodes).
+    /// the gradient enclosures side by side ([`FeLanes`]). Always inlined into the renewals' loop (a
+    /// profile had shown it out of line there; the whole certificate's time, `certificate_time`, did
+    /// not measurably change either way).
     #[inline(always)]
     pub(crate) fn insphere_tolerances<const N: usize>(
         &self,
