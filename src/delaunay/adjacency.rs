@@ -235,10 +235,14 @@ impl Quads {
     #[inline(always)]
     pub fn row(&self, t: usize) -> [Neighbour; 4] {
         let (n, c) = (self.tet[t], self.code[t]);
+        // Written out, not `[0, 1, 2, 3].map(..)`: in the checks' and renewals' loops that map was a
+        // call out of line (callgrind, the fixed migration).
         if c.contains(&WIDE) {
-            [0, 1, 2, 3].map(|k| (n[k], self.decode(t, k, c[k])))
+            let e = |k: usize| (n[k], self.decode(t, k, c[k]));
+            [e(0), e(1), e(2), e(3)]
         } else {
-            [0, 1, 2, 3].map(|k| (n[k], DECODE[c[k] as usize]))
+            let e = |k: usize| (n[k], DECODE[c[k] as usize]);
+            [e(0), e(1), e(2), e(3)]
         }
     }
 

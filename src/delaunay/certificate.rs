@@ -460,7 +460,22 @@ impl PeriodicDelaunay {
     /// complex).
     pub fn opposite(&self, t: usize, k: usize) -> Option<Image> {
         let (u, sh) = self.adjacent.get(t, k);
-        let face = FACE[k].map(|m| self.tets.get(t, m));
+        // On a consistent complex the face of `u` towards `t` (the entry naming `t` with the reverse
+        // shift) is opposite the vertex across: four comparisons of the adjacency's entries instead of
+        // twelve of images (this ran for every exact test of a face).
+        let back = (t as u32, [-sh[0], -sh[1], -sh[2]]);
+        if let Some(a) = self.adjacent.get_row(u as usize) {
+            if let Some(j) = (0..4).find(|&j| a[j] == back) {
+                let (m, o) = self.tets.get(u as usize, j);
+                return Some((m, [o[0] + sh[0], o[1] + sh[1], o[2] + sh[2]]));
+            }
+        }
+        let f = FACE[k];
+        let face = [
+            self.tets.get(t, f[0]),
+            self.tets.get(t, f[1]),
+            self.tets.get(t, f[2]),
+        ];
         self.tets
             .get_row(u as usize)?
             .iter()

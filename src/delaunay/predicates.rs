@@ -72,7 +72,8 @@ pub(crate) fn narrow_offset(o: [i32; 3]) -> Option<[i8; 3]> {
 /// within [`OFFSET_BOUND`].
 #[inline]
 pub(crate) fn moved_image(im: Image, d: [i32; 2]) -> Option<Image> {
-    let o = im.1.map(i32::from);
+    // Written out, not `im.1.map(..)`: the hot paths' array maps were calls out of line.
+    let o = [i32::from(im.1[0]), i32::from(im.1[1]), i32::from(im.1[2])];
     Some((im.0, narrow_offset([o[0] + d[0], o[1] + d[1], o[2]])?))
 }
 
@@ -481,7 +482,8 @@ fn ex_det3(a: &[Expansion; 3], b: &[Expansion; 3], c: &[Expansion; 3]) -> Expans
 /// The offset of `p` relative to `o`'s, widened (the stored offsets are `i8`).
 #[inline(always)]
 fn offset_diff(p: Image, o: Image) -> [i32; 3] {
-    [0, 1, 2].map(|k| i32::from(p.1[k]) - i32::from(o.1[k]))
+    let d = |k: usize| i32::from(p.1[k]) - i32::from(o.1[k]);
+    [d(0), d(1), d(2)]
 }
 
 impl Frame<'_> {
@@ -690,9 +692,17 @@ impl Frame<'_> {
     /// The differences `p_i - o` rounded once (`fe_rel`), and the largest bound on their error.
     #[inline(always)]
     fn rounded_differences<const N: usize>(&self, p: [Image; N], o: Image) -> ([[f64; 3]; N], f64) {
-        let r = p.map(|q| self.fe_rel(q, o));
-        let err = r.iter().flatten().fold(0.0f64, |m, x| m.max(x.e));
-        (r.map(|d| d.map(|x| x.v)), err)
+        // A loop, not `p.map(..)`: the array maps of this hot path were calls out of line.
+        let mut d = [[0.0; 3]; N];
+        let mut err = 0.0f64;
+        for (q, dq) in p.iter().zip(d.iter_mut()) {
+            let r = self.fe_rel(*q, o);
+            for (x, dx) in r.iter().zip(dq.iter_mut()) {
+                err = err.max(x.e);
+                *dx = x.v;
+            }
+        }
+        (d, err)
     }
 
     /// `insphere(a, b, c, d, e)` on the image points in plain floating point, with a rigorous bound
