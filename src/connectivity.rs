@@ -109,6 +109,8 @@ struct CellsSurface {
     kinds: Vec<Kind>,
     /// Times it was rebuilt after it was first built (node-set changes not followed incrementally).
     rebuilds: u64,
+    /// Scratch of `reframe`: its edges with the tissue's node indices.
+    mapped: Vec<PeriodicEdge>,
 }
 
 /// How many tetrahedra a selection looks at for the cost of one exact test, in the rent of the
@@ -330,14 +332,15 @@ fn follow_node_array<T>(
     });
 }
 
-/// The sorted union of two lists of edges (each sorted here first if it is not).
-fn merge_sorted(mut a: Vec<PeriodicEdge>, mut b: Vec<PeriodicEdge>) -> Vec<PeriodicEdge> {
-    for v in [&mut a, &mut b] {
+/// The sorted union of two lists of edges (each sorted here first if it is not), into `a` (in place:
+/// the merge of [`crate::delaunay::merge`], without a third list).
+fn merge_sorted_into(a: &mut Vec<PeriodicEdge>, b: &mut [PeriodicEdge]) {
+    for v in [&mut a[..], &mut b[..]] {
         if !v.windows(2).all(|w| w[0] <= w[1]) {
             v.sort_unstable();
         }
     }
-    crate::delaunay::merge(a, b)
+    crate::delaunay::merge_into_by(a, b, PeriodicEdge::cmp);
 }
 
 /// Maps a triangulation error to the engine's error, keeping its message.
@@ -1174,7 +1177,27 @@ impl Connectivity {
             let m = self.tri.edges().iter().filter(|e| !e.crosses_gap()).count();
             self.edges.reserve_exact(m + m / 64);
         }
+        // With the cells-only triangulation, the cell-cell edges come from it: this one's are skipped
+        // here (they were listed, then removed by a pass over the list).
+        let is_cell: Vec<bool> = match &self.cells {
+            Some(c) => {
+                let mut is_cell = vec![false; ws.len()];
+                for &i in &c.index {
+                    if let Some(b) = is_cell.get_mut(i as usize) {
+                        *b = true;
+                    }
+                }
+                is_cell
+            }
+            None => Vec::new(),
+        };
+        let cell_cell = |e: &PeriodicEdge| {
+            !is_cell.is_empty() && is_cell[e.i as usize] && is_cell[e.j as usize]
+        };
         for e in periodic {
+            if cell_cell(&e) {
+                continue;
+            }
             crate::memory::grow_if_full(&mut self.edges, 64, 64);
             let (si, sj) = (ws[e.i as usize], ws[e.j as usize]);
             self.edges.push(PeriodicEdge {
@@ -1187,30 +1210,18 @@ impl Connectivity {
         if self.edges.capacity() > m + m / 16 + 64 {
             self.edges.shrink_to(m + m / 64);
         }
-        if let Some(c) = &self.cells {
+        if let Some(c) = self.cells.as_mut() {
             // Cell-cell edges from the cells-only triangulation (its nodes mapped, in the same stored
             // frame), edges with a ghost end from this one; canonical order.
-            let mut is_cell = vec![false; ws.len()];
-            for &i in &c.index {
-                if let Some(b) = is_cell.get_mut(i as usize) {
-                    *b = true;
-                }
-            }
-            self.edges
-                .retain(|e| !(is_cell[e.i as usize] && is_cell[e.j as usize]));
-            let cell_edges: Vec<PeriodicEdge> = c
-                .conn
-                .edges
-                .iter()
-                .map(|e| PeriodicEdge {
-                    i: c.index[e.i as usize],
-                    j: c.index[e.j as usize],
-                    shift: e.shift,
-                })
-                .collect();
+            c.mapped.clear();
+            c.mapped.extend(c.conn.edges.iter().map(|e| PeriodicEdge {
+                i: c.index[e.i as usize],
+                j: c.index[e.j as usize],
+                shift: e.shift,
+            }));
             // Both lists are sorted but for rare reorderings (the index map is increasing; the wrap
-            // shifts can reorder edges between one pair of nodes): merged, not sorted whole.
-            self.edges = merge_sorted(std::mem::take(&mut self.edges), cell_edges);
+            // shifts can reorder edges between one pair of nodes): merged in place, not sorted whole.
+            merge_sorted_into(&mut self.edges, &mut c.mapped);
         }
         self.surface.clear();
         if let Some(c) = &self.cells {
@@ -1634,6 +1645,7 @@ impl CellsSurface {
             index,
             z_gap,
             rebuilds: 0,
+            mapped: Vec::new(),
         })
     }
 }
@@ -1895,7 +1907,8 @@ mod tests {
             }
             let mut want = [a.clone(), b.clone()].concat();
             want.sort_unstable();
-            assert_eq!(merge_sorted(a, b), want);
+            merge_sorted_into(&mut a, &mut b);
+            assert_eq!(a, want);
         }
     }
 

@@ -54,8 +54,8 @@ use crate::geometry::{PeriodicBox, PeriodicEdge, PeriodicTriangle, Vec3};
 pub use certificate::{Certificate, Scan, Tol};
 pub use incremental::Refused;
 pub use predicates::Image;
+pub(crate) use repair::merge_into_by;
 pub use repair::Repair;
-pub(crate) use repair::{merge, merge_into_by};
 use std::fmt;
 pub use update::{RebuildReason, UpdateOutcome};
 

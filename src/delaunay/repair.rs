@@ -384,6 +384,8 @@ pub(crate) fn merge_into_by<T: Copy>(
     }
 }
 
+/// The sorted union of two sorted lists, into a new one (the reference of [`merge_into`]'s tests).
+#[cfg(test)]
 pub(crate) fn merge<T: Ord + Copy>(a: Vec<T>, b: Vec<T>) -> Vec<T> {
     let mut out = Vec::with_capacity(a.len() + b.len());
     let (mut i, mut j) = (0, 0);
