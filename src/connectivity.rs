@@ -66,6 +66,11 @@ pub struct Connectivity {
     /// its selection, the inverted tetrahedra and the failing faces (`None` on an inconsistent
     /// complex), from which a local halving starts.
     at_invalid: Option<Tested>,
+    /// Inside [`Connectivity::refresh`]: `reframe` only notes that it is due (`reframe_due`), and the
+    /// refresh makes it once at its end. A step that repairs both triangulations (or makes a move in
+    /// halves, a repair each) recomputed the stored-frame edges after each.
+    defer_reframe: bool,
+    reframe_due: bool,
 }
 
 /// What the self-audit of a connectivity found: see [`Connectivity::set_audit`].
@@ -435,6 +440,8 @@ impl Connectivity {
             local_halving_tets: LOCAL_HALVING_TETS,
             renewed_at: [Vec::new(), Vec::new()],
             at_invalid: None,
+            defer_reframe: false,
+            reframe_due: false,
         };
         c.resurface(kinds, None);
         c.reframe();
@@ -588,6 +595,19 @@ impl Connectivity {
     /// (`PeriodicDelaunay::repair_mapped`), or, when that cannot be done (a tetrahedron inverted, a face
     /// no flip removes), repaired or rebuilt by the triangulation's `update`. On error nothing changes.
     pub fn refresh(&mut self, pos: &[Vec3], kinds: &[Kind]) -> Result<UpdateOutcome> {
+        // The stored-frame edges and triangles are recomputed once, at the end (on an error too: what
+        // changed before it is then described).
+        self.defer_reframe = true;
+        let r = self.refresh_and_sync(pos, kinds);
+        self.defer_reframe = false;
+        if std::mem::take(&mut self.reframe_due) {
+            self.reframe();
+        }
+        r
+    }
+
+    /// [`Connectivity::refresh`] but for the deferred `reframe`.
+    fn refresh_and_sync(&mut self, pos: &[Vec3], kinds: &[Kind]) -> Result<UpdateOutcome> {
         let outcome = self.refresh_all_nodes(pos, kinds)?;
         self.audit_validate(Some(pos), "a refresh");
         self.sync_cells(pos, kinds, true)?;
@@ -1162,6 +1182,10 @@ impl Connectivity {
 
     /// Recomputes the stored-frame edges and triangles from the triangulation's and the wrap shifts.
     fn reframe(&mut self) {
+        if self.defer_reframe {
+            self.reframe_due = true;
+            return;
+        }
         self.generation = GENERATIONS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let ws = &self.wrap_shift;
         self.edges.clear();
