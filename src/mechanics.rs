@@ -196,15 +196,18 @@ pub fn fill_rest_lengths(t: &Tissue, conn: &Connectivity, rest: &mut Vec<f64>) {
     let (ids, sisters, ages) = (t.ids(), t.sisters(), t.ages());
     // The rule runs for the edges at a node where it can differ (`has_special_rest_length`); the
     // others keep `rest_length`, which is what the rule gives them (`rest_length * 1`).
+    // Filled with `rest_length`, then the rule at the few edges with a special end (a fill and a
+    // test per edge: the per-edge closure of a `collect` was ~27 instructions an edge, every step of
+    // the turnover scenes).
     let special: Vec<bool> = (0..t.len()).map(|i| t.has_special_rest_length(i)).collect();
-    rest.extend(conn.edges().iter().map(|e| {
+    rest.resize(conn.edges().len(), p.rest_length);
+    for (s, e) in rest.iter_mut().zip(conn.edges()) {
         let (i, j) = (e.i as usize, e.j as usize);
-        if !(special[i] || special[j]) {
-            return p.rest_length;
+        if special[i] || special[j] {
+            let sister_age = (sisters[i] == ids[j] && sisters[j] == ids[i]).then(|| ages[i]);
+            *s = p.rest_length * rest_length(end_state(t, i), end_state(t, j), sister_age, &rp);
         }
-        let sister_age = (sisters[i] == ids[j] && sisters[j] == ids[i]).then(|| ages[i]);
-        p.rest_length * rest_length(end_state(t, i), end_state(t, j), sister_age, &rp)
-    }));
+    }
 }
 
 /// Adds the model forces at the tissue's current positions into `out` (zeroed first) and returns the

@@ -195,6 +195,21 @@ impl Quads {
         self.tet.is_empty()
     }
 
+    /// The face `j` of `u` whose entry is `(t, s)` (the first one), or `None` (also when `u` is beyond
+    /// the list): `(0..4).find(|&j| get(u, j) == (t, s))`, with the tetrahedra compared first and a
+    /// shift decoded only where the tetrahedron matches (on the checks' and renewals' paths every face
+    /// is looked up from its other side so).
+    #[inline(always)]
+    pub fn back_face(&self, u: usize, t: u32, s: Offset) -> Option<usize> {
+        let (n, c) = (self.tet.get(u)?, self.code[u]);
+        for j in 0..4 {
+            if n[j] == t && self.decode(u, j, c[j]) == s {
+                return Some(j);
+            }
+        }
+        None
+    }
+
     /// The neighbour across face `k` of `t`.
     #[inline(always)]
     pub fn get(&self, t: usize, k: usize) -> Neighbour {

@@ -269,8 +269,10 @@ impl Certificate {
             } else if !hot(u, du) {
                 // The face belongs to the smaller tetrahedron `u`, which is not looked at: tested
                 // (from `u`) against `u`'s tolerance of it.
-                let back = (t as u32, [-sh[0], -sh[1], -sh[2]]);
-                match (0..4).find(|&j| tri.adjacent.get(u, j) == back) {
+                match tri
+                    .adjacent
+                    .back_face(u, t as u32, [-sh[0], -sh[1], -sh[2]])
+                {
                     Some(j) => {
                         if d.max(du) >= f64::from(self.tol[u][j]) {
                             out.extend([selected(u as u32, j as u8)]);
@@ -463,12 +465,12 @@ impl PeriodicDelaunay {
         // On a consistent complex the face of `u` towards `t` (the entry naming `t` with the reverse
         // shift) is opposite the vertex across: four comparisons of the adjacency's entries instead of
         // twelve of images (this ran for every exact test of a face).
-        let back = (t as u32, [-sh[0], -sh[1], -sh[2]]);
-        if let Some(a) = self.adjacent.get_row(u as usize) {
-            if let Some(j) = (0..4).find(|&j| a[j] == back) {
-                let (m, o) = self.tets.get(u as usize, j);
-                return Some((m, [o[0] + sh[0], o[1] + sh[1], o[2] + sh[2]]));
-            }
+        if let Some(j) = self
+            .adjacent
+            .back_face(u as usize, t as u32, [-sh[0], -sh[1], -sh[2]])
+        {
+            let (m, o) = self.tets.get(u as usize, j);
+            return Some((m, [o[0] + sh[0], o[1] + sh[1], o[2] + sh[2]]));
         }
         let f = FACE[k];
         let face = [
@@ -676,10 +678,7 @@ impl PeriodicDelaunay {
                 }
                 let (u, sh) = self.adjacent.get(t, k);
                 let back_shift = [-sh[0], -sh[1], -sh[2]];
-                let j = self
-                    .adjacent
-                    .get_row(u as usize)
-                    .and_then(|a| (0..4).find(|&j| a[j] == (t as u32, back_shift)));
+                let j = self.adjacent.back_face(u as usize, t as u32, back_shift);
                 // Every face from the larger of its two tetrahedra (its five points in that one's
                 // order; the rounding of the enclosure depends on it), whichever of them is being
                 // recertified: a certificate's tolerances do not depend on the order of its
@@ -863,15 +862,11 @@ impl PeriodicDelaunay {
         let mut m = c.tol[t].iter().fold(Tol(0x7f80), |m, &x| m.min(x));
         for k in 0..4 {
             let (u, sh) = self.adjacent.get(t, k);
-            let back = (t as u32, [-sh[0], -sh[1], -sh[2]]);
-            match self.adjacent.get_row(u as usize) {
-                Some(a) => {
-                    if let Some(j) = (0..4).find(|&j| a[j] == back) {
-                        m = m.min(c.tol[u as usize][j]);
-                    } else {
-                        m = Tol::ZERO;
-                    }
-                }
+            match self
+                .adjacent
+                .back_face(u as usize, t as u32, [-sh[0], -sh[1], -sh[2]])
+            {
+                Some(j) => m = m.min(c.tol[u as usize][j]),
                 None => m = Tol::ZERO,
             }
         }
