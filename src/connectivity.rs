@@ -2195,9 +2195,11 @@ mod tests {
         let (mut halved_steps, mut rebuilt) = (0, 0);
         for step in 0..120 {
             // Every other step only a few nodes move, by 0.45 CD; on the others everything jiggles,
-            // but for four steps in twenty, when nothing moves (checks then renew the certificate
-            // in time for a later one to find every node within its tolerances).
-            let still = step % 20 >= 16;
+            // but for seven steps in twenty, when nothing moves (checks then renew the certificate
+            // in time for a later one to find every node within its tolerances; with four, the
+            // tolerances a renewal keeps at `KEEP_SHARE = 0.5`, lowered by up to half, left no check
+            // untouched).
+            let still = step % 20 >= 13;
             let few = step % 2 == 0 && !still;
             if !still {
                 test_moves(&mut pos, bx, few, &mut rng);

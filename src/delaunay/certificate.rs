@@ -25,8 +25,12 @@ use crate::geometry::Vec3;
 pub(crate) const TOP_SKIN: f64 = 0.02;
 
 /// A whole renewal keeps (lowered) the tolerance of a predicate whose points the new reference
-/// displaces by at most this share of it ([`PeriodicDelaunay::renew`]).
-const KEEP_SHARE: f64 = 0.25;
+/// displaces by at most this share of it ([`PeriodicDelaunay::renew`]). Instructions counted by
+/// callgrind (BENCHMARKS.md, "Session 17"): 0.5 against 0.25, 300 steps of the fixed migration from
+/// its 12 h state -2.5%, the relaxation scene -2.8%, the deformable renewing tissue's first 3 h -4.7%
+/// (0.125 and 0.75 did worse than 0.5 in one or both of the first two; 0.625 was better in the
+/// migration, worse in the relaxation).
+const KEEP_SHARE: f64 = 0.5;
 
 /// The certificate of a triangulation: reference positions and, for every tetrahedron, the tolerance
 /// of its four faces and of its orientation.
@@ -514,9 +518,10 @@ impl PeriodicDelaunay {
     /// `|r' - r|_inf > d`: that box lies inside the old one. So with `d` the largest displacement of
     /// the reference among the vertices of the predicate's tetrahedra (rounded up), a predicate with
     /// `0 < d <= KEEP_SHARE tol` keeps `min(tol - d, top)` (rounded down); the others (and the
-    /// degenerate, `tol = 0`) are computed at `r'` as a new certificate computes them. On average 42%
-    /// of the predicates are so kept in the renewals of the fixed migration's first 8 h, 28% in those
-    /// of the deformable renewing tissue's first 12 h (BENCHMARKS.md, "Session 11").
+    /// degenerate, `tol = 0`) are computed at `r'` as a new certificate computes them. With a share
+    /// of 0.25, on average 42% of the predicates were so kept in the renewals of the fixed migration's
+    /// first 8 h, 28% in those of the deformable renewing tissue's first 12 h (BENCHMARKS.md, "Session
+    /// 11"); the share is 0.5 since session 17.
     /// Without a certificate of the same tetrahedra and nodes, `c` is made anew.
     pub fn renew(&self, c: &mut Certificate, reference: Vec<Vec3>) {
         let m = self.tets.len();
