@@ -258,8 +258,7 @@ impl Certificate {
         }
         let l = &self.tol[t];
         for (k, &lk) in l.iter().take(4).enumerate() {
-            let (u, sh) = tri.adjacent.get(t, k);
-            let u = u as usize;
+            let u = tri.adjacent.tet(t, k) as usize;
             if u >= n_t {
                 // An inconsistent complex: the test reports it.
                 out.extend([selected(t as u32, k as u8)]);
@@ -270,9 +269,11 @@ impl Certificate {
                 if d.max(du) >= f64::from(lk) {
                     out.extend([selected(t as u32, k as u8)]);
                 }
-            } else if !hot(u, du) {
+            } else if !hot(u, du) && d.max(du) >= f64::from(self.tmin[u]) {
                 // The face belongs to the smaller tetrahedron `u`, which is not looked at: tested
-                // (from `u`) against `u`'s tolerance of it.
+                // (from `u`) against `u`'s tolerance of it. (Below `u`'s `tmin` it cannot reach that
+                // tolerance, and the face is not looked up; on an inconsistent complex `tmin` is 0.)
+                let sh = tri.adjacent.shift(t, k);
                 match tri
                     .adjacent
                     .back_face(u, t as u32, [-sh[0], -sh[1], -sh[2]])
