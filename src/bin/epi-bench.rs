@@ -763,7 +763,7 @@ fn bench_scenes() -> Result<(), String> {
         let st = m.step_times();
         let per = |x: f64| x / done.max(1) as f64 * 1e6;
         println!(
-            "scene {path} variant `{}`: {} h of {} h in {wall:.1} s ({:.1} us per step: connectivity {:.1}, \
+            "scene {path} variant `{}`: {} h of {} h in {wall:.2} s ({:.1} us per step: connectivity {:.1}, \
              forces {:.1}, integration {:.1}, events {:.1}); {} nodes at the end, events {:?}",
             v.name,
             done as f64 * dt,
