@@ -36,7 +36,7 @@ fn save(path: &str, variant: &str, hours: &str, file: &str) -> Result<(), String
     let hours: f64 = hours
         .parse()
         .map_err(|_| format!("HOURS `{hours}` is not a number"))?;
-    if !(hours >= 0.0) {
+    if hours.is_nan() || hours < 0.0 {
         return Err(format!("HOURS must be at least 0, got {hours}"));
     }
     let mut m = build_model(&scene, v, scene.seed).map_err(|e| e.to_string())?;

@@ -199,7 +199,11 @@ impl Quads {
     /// the list): `(0..4).find(|&j| get(u, j) == (t, s))`, with the tetrahedra compared first and a
     /// shift decoded only where the tetrahedron matches (on the checks' and renewals' paths every face
     /// is looked up from its other side so).
+    ///
+    /// A loop, not `find`: with `(0..4).find(..)` the fixed migration's 300 steps from 12 h took 2.9%
+    /// more instructions (2,279 M against 2,214 M, callgrind, session 19).
     #[inline(always)]
+    #[allow(clippy::manual_find)]
     pub fn back_face(&self, u: usize, t: u32, s: Offset) -> Option<usize> {
         let (n, c) = (self.tet.get(u)?, self.code[u]);
         for j in 0..4 {
