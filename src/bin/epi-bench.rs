@@ -725,9 +725,10 @@ fn bench_memory(b: &Budget) -> Result<(), String> {
 const RENEWING: &str = include_str!("../../scenes/renewing.toml");
 
 /// The whole scenes of the paper, one realisation each, as `epithelium run` steps them (sampled, no
-/// frames), with the per-step split: relaxation 2 h, renewing 48 h (deformable), migration 480 h (fixed
-/// and deformable; a run that fails is reported with the time it reached). Not in the default run
-/// (about 20 minutes here): `--only scenes`.
+/// frames), with the per-step split and the time of building the model (not in the wall): relaxation
+/// 2 h, renewing 48 h (deformable), migration 480 h (fixed and deformable; a run that fails is reported
+/// with the time it reached). Not in the default run (about 3 minutes on session 19's host, 20 on the
+/// one before): `--only scenes`.
 fn bench_scenes() -> Result<(), String> {
     for (text, path, variant) in [
         (RELAXATION, "scenes/relaxation.toml", None),
@@ -742,7 +743,9 @@ fn bench_scenes() -> Result<(), String> {
                 .ok_or(format!("{path} has no variant `{name}`"))?,
             None => &scene.variants[0],
         };
+        let tb = Instant::now();
         let mut m = build_model(&scene, v, scene.seed).map_err(|e| e.to_string())?;
+        let built = tb.elapsed().as_secs_f64();
         let dt = v.params.dt;
         let total = (scene.duration / dt).round() as u64;
         let t0 = Instant::now();
@@ -764,7 +767,8 @@ fn bench_scenes() -> Result<(), String> {
         let per = |x: f64| x / done.max(1) as f64 * 1e6;
         println!(
             "scene {path} variant `{}`: {} h of {} h in {wall:.2} s ({:.1} us per step: connectivity {:.1}, \
-             forces {:.1}, integration {:.1}, events {:.1}); {} nodes at the end, events {:?}",
+             forces {:.1}, integration {:.1}, events {:.1}; the model built before in {:.3} s); {} nodes at \
+             the end, events {:?}",
             v.name,
             done as f64 * dt,
             scene.duration,
@@ -773,6 +777,7 @@ fn bench_scenes() -> Result<(), String> {
             per(st.forces),
             per(st.integration),
             per(st.events),
+            built,
             m.len(),
             m.events()
         );
