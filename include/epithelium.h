@@ -180,9 +180,27 @@ typedef struct {
    */
   double bending_supplement;
   /**
+   * Bending on closed stars only: 0, the default, sums `beta psi(G_j)` over every vertex of `S^E`
+   * (MODEL.md); 1 leaves out the vertices whose star in `S^E` is open (a vertex of an edge that is not
+   * in exactly two `S^E` triangles: the rim of a hole), whose `G_j = (2 pi - phi_j) / A_j` measures the
+   * missing triangles, not the surface's curvature (a rim vertex of a hole has `G_j` of order 10 and a
+   * bending force that closes the rim onto itself). The force is the exact gradient of the potential
+   * so restricted; `G_j` is still reported for every vertex. Not MODEL.md's model: an option that
+   * must be named. (Added in the fourth reserved slot.)
+   */
+  double bending_closed_stars;
+  /**
+   * Stromal cells move in x and y only: 0, the default, lets them move in 3D (MODEL.md); 1 zeroes the
+   * z component of the total force (model and user forces) on every stromal cell before each move, so
+   * that their heights stay as they are: a rigid support under the epithelium. The forces reported by
+   * `epi_tissue_forces` stay the model's. Not MODEL.md's model: an option that must be named. (Added
+   * in the fifth reserved slot.)
+   */
+  double stroma_fixed_z;
+  /**
    * Reserved for parameters of later ABI-compatible versions; must be zero.
    */
-  double reserved[21];
+  double reserved[19];
 } epi_params;
 
 /**

@@ -8,7 +8,8 @@
 use crate::connectivity::Connectivity;
 use crate::error::{Error, Result};
 use crate::forces::bending::{
-    bending_energy, bending_forces, curvature, vertex_areas, BendingForm, BendingLaw, BendingParams,
+    bending_energy_masked, bending_forces_masked, curvature, open_star_vertices, vertex_areas,
+    BendingForm, BendingLaw, BendingParams,
 };
 use crate::forces::rest_length::{rest_length, EndState, RestLengthParams};
 use crate::forces::spring::{spring_energy, SpringParams};
@@ -44,6 +45,10 @@ pub struct Workspace {
     /// The springs of the connectivity `generation` with the node kinds `kinds`, once validated and
     /// sorted (made again when either, or the spring parameters, change).
     springs: Option<SpringCache>,
+    /// With `bending_closed_stars`: the vertices with an open star in the surface of the connectivity
+    /// `generation` (see [`open_star_vertices`]), and the scratch that finds them.
+    open: Option<(u64, Vec<bool>)>,
+    open_keys: Vec<(u32, u32, [i32; 2])>,
 }
 
 #[derive(Clone, Debug)]
@@ -64,6 +69,10 @@ impl Workspace {
             p.vec("springs.kinds", &c.kinds);
             p.within("springs.plan", |p| c.plan.heap(p));
         }
+        if let Some((_, o)) = &self.open {
+            p.vec("open", o);
+        }
+        p.vec("open_keys", &self.open_keys);
     }
 
     /// Sizes the buffers for the tissue and fills the rest lengths of its edges.
@@ -110,6 +119,26 @@ fn spring_plan<'a>(
         }
     }
     Ok(&mut cache.as_mut().expect("made above").plan)
+}
+
+/// With the option `bending_closed_stars`, brings `ws.open` up to date: the vertices the bending
+/// potential leaves out (those with an open star in the connectivity's surface), found again only when
+/// the surface changed. Returns whether the option is on (without it nothing is computed).
+fn refresh_skipped(ws: &mut Workspace, t: &Tissue, conn: &Connectivity) -> Result<bool> {
+    if t.params().bending_closed_stars == 0.0 {
+        return Ok(false);
+    }
+    let n = t.len();
+    let valid = ws
+        .open
+        .as_ref()
+        .is_some_and(|(g, o)| *g == conn.generation() && o.len() == n);
+    if !valid {
+        let mut o = ws.open.take().map(|(_, o)| o).unwrap_or_default();
+        open_star_vertices(n, conn.surface(), &mut ws.open_keys, &mut o).map_err(force_error)?;
+        ws.open = Some((conn.generation(), o));
+    }
+    Ok(true)
 }
 
 /// Whether the bending term runs: `beta != 0` and a surface to act on (else it costs nothing).
@@ -246,11 +275,14 @@ pub fn model_forces(
         .forces(t.positions(), &bx, conn.edges(), rest, out)
         .map_err(force_error)?;
     let bending = if bending_on(t, conn) {
-        bending_forces(
+        let on = refresh_skipped(ws, t, conn)?;
+        let skip = ws.open.as_ref().filter(|_| on).map(|(_, o)| o.as_slice());
+        bending_forces_masked(
             t.positions(),
             &bx,
             conn.surface(),
             &bending_params(p),
+            skip,
             &mut ws.g,
             &mut ws.area,
             &mut ws.coef,
@@ -283,11 +315,14 @@ pub fn model_energies(t: &Tissue, conn: &Connectivity, ws: &mut Workspace) -> Re
     )
     .map_err(force_error)?;
     let bending = if bending_on(t, conn) {
-        bending_energy(
+        let on = refresh_skipped(ws, t, conn)?;
+        let skip = ws.open.as_ref().filter(|_| on).map(|(_, o)| o.as_slice());
+        bending_energy_masked(
             t.positions(),
             &bx,
             conn.surface(),
             &bending_params(p),
+            skip,
             &mut ws.g,
             &mut ws.area,
         )

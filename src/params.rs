@@ -72,8 +72,22 @@ pub struct Params {
     /// / A_j - (G_j / A_j) grad_i A_j]`): not the gradient of `U_b`, offered to compare with the published
     /// runs. Not MODEL.md's model: an option that must be named. (Added in the third reserved slot.)
     pub bending_supplement: f64,
+    /// Bending on closed stars only: 0, the default, sums `beta psi(G_j)` over every vertex of `S^E`
+    /// (MODEL.md); 1 leaves out the vertices whose star in `S^E` is open (a vertex of an edge that is not
+    /// in exactly two `S^E` triangles: the rim of a hole), whose `G_j = (2 pi - phi_j) / A_j` measures the
+    /// missing triangles, not the surface's curvature (a rim vertex of a hole has `G_j` of order 10 and a
+    /// bending force that closes the rim onto itself). The force is the exact gradient of the potential
+    /// so restricted; `G_j` is still reported for every vertex. Not MODEL.md's model: an option that
+    /// must be named. (Added in the fourth reserved slot.)
+    pub bending_closed_stars: f64,
+    /// Stromal cells move in x and y only: 0, the default, lets them move in 3D (MODEL.md); 1 zeroes the
+    /// z component of the total force (model and user forces) on every stromal cell before each move, so
+    /// that their heights stay as they are: a rigid support under the epithelium. The forces reported by
+    /// `epi_tissue_forces` stay the model's. Not MODEL.md's model: an option that must be named. (Added
+    /// in the fifth reserved slot.)
+    pub stroma_fixed_z: f64,
     /// Reserved for parameters of later ABI-compatible versions; must be zero.
-    pub reserved: [f64; 21],
+    pub reserved: [f64; 19],
 }
 
 /// The paper's and MODEL.md's values.
@@ -102,7 +116,9 @@ pub const DEFAULT_PARAMS: Params = Params {
     bending_delta: 0.0,
     cell_triangulation: 0.0,
     bending_supplement: 0.0,
-    reserved: [0.0; 21],
+    bending_closed_stars: 0.0,
+    stroma_fixed_z: 0.0,
+    reserved: [0.0; 19],
 };
 
 impl Default for Params {
@@ -162,6 +178,8 @@ const FIELDS: &[Field] = fields![
     bending_delta: NonNegative,
     cell_triangulation: Switch,
     bending_supplement: Switch,
+    bending_closed_stars: Switch,
+    stroma_fixed_z: Switch,
 ];
 
 impl Params {

@@ -584,3 +584,178 @@ fn bending_supplement_swaps_the_bending_force_only() {
         assert!(gap > 1e-3, "seed {seed}: the forces differ by {gap} only");
     }
 }
+
+/// The option `bending_closed_stars`: the model's force is the springs' plus the bending force of the
+/// potential without the vertices whose star in `S^E` is open (the mask of `open_star_vertices` on the
+/// model's surface: the same bits), and so is the energy; on the 0.25-perturbed lattice, whose
+/// one-triangulation `S^E` has holes, the force differs from MODEL.md's; where the surface is closed it
+/// is MODEL.md's to the bit. After steps that change the surface the mask follows it (the forces equal
+/// those of a fresh model at the same positions). A value other than 0 or 1 is refused.
+#[test]
+fn bending_closed_stars_leaves_out_the_rims_of_holes() {
+    use epithelium::forces::bending::{
+        bending_energy_masked, bending_forces_masked, open_star_vertices,
+    };
+    use epithelium::mechanics::bending_params;
+    let mut on = Params::default();
+    assert!(on.set("bending_closed_stars", 0.5).is_err());
+    assert_eq!(on, Params::default(), "a refused value changes nothing");
+    on.set("bending_closed_stars", 1.0).unwrap();
+    let mut springs_only = on;
+    springs_only.set("beta", 0.0).unwrap();
+    let s = LatticeSize {
+        nx: 8,
+        ny: 10,
+        nz: 2,
+        ng: 1,
+    };
+    let bits = |f: &[[f64; 3]]| f.iter().map(|v| v.map(f64::to_bits)).collect::<Vec<_>>();
+    let (mut with_holes, mut closed) = (0, 0);
+    for seed in 1..=4 {
+        for amp in [0.25, 0.02] {
+            let model = |p: Params| Model::new(new_lattice(s, [amp; 3], p, seed).unwrap()).unwrap();
+            let (mut exact, mut masked, mut springs) =
+                (model(Params::default()), model(on), model(springs_only));
+            let n = masked.len();
+            let (mut fe, mut fm, mut fsp) =
+                (vec![[0.0; 3]; n], vec![[0.0; 3]; n], vec![[0.0; 3]; n]);
+            exact.forces(&mut fe).unwrap();
+            let um = masked.forces(&mut fm).unwrap();
+            springs.forces(&mut fsp).unwrap();
+            let t = masked.tissue();
+            let (mut keys, mut skip) = (Vec::new(), Vec::new());
+            open_star_vertices(n, masked.surface(), &mut keys, &mut skip).unwrap();
+            let bp = bending_params(t.params());
+            let (mut g, mut a, mut c) = (vec![0.0; n], vec![0.0; n], vec![[0.0; 2]; n]);
+            let mut want = fsp.clone();
+            let ub = bending_forces_masked(
+                t.positions(),
+                &t.periodic_box(),
+                masked.surface(),
+                &bp,
+                Some(&skip),
+                &mut g,
+                &mut a,
+                &mut c,
+                &mut want,
+            )
+            .unwrap();
+            assert_eq!(bits(&fm), bits(&want), "seed {seed} amplitude {amp}");
+            assert_eq!(um.bending.to_bits(), ub.to_bits());
+            let eb = bending_energy_masked(
+                t.positions(),
+                &t.periodic_box(),
+                masked.surface(),
+                &bp,
+                Some(&skip),
+                &mut g,
+                &mut a,
+            )
+            .unwrap();
+            assert_eq!(masked.energies().unwrap().bending.to_bits(), eb.to_bits());
+            if skip.iter().any(|&o| o) {
+                with_holes += 1;
+                assert_ne!(
+                    bits(&fe),
+                    bits(&fm),
+                    "seed {seed} amplitude {amp}: the rims count"
+                );
+            } else {
+                closed += 1;
+                assert_eq!(
+                    bits(&fe),
+                    bits(&fm),
+                    "seed {seed} amplitude {amp}: a closed surface"
+                );
+            }
+        }
+    }
+    assert!(
+        with_holes > 0 && closed > 0,
+        "{with_holes} tissues with holes, {closed} without"
+    );
+    // The mask follows the surface through the steps: the model's bending energy (from its cached
+    // mask) is the kernel's with the mask found afresh on the model's current surface.
+    let mut m = Model::new(new_lattice(s, [0.25; 3], on, 1).unwrap()).unwrap();
+    let (mut changed, mut open_counts) = (0, std::collections::BTreeSet::new());
+    let mut last = m.surface().to_vec();
+    for block in 0..30 {
+        m.step(10).unwrap();
+        if m.surface() != last.as_slice() {
+            changed += 1;
+            last = m.surface().to_vec();
+        }
+        let n = m.len();
+        let (mut keys, mut skip) = (Vec::new(), Vec::new());
+        open_star_vertices(n, m.surface(), &mut keys, &mut skip).unwrap();
+        open_counts.insert(skip.iter().filter(|&&o| o).count());
+        let t = m.tissue();
+        let (mut g, mut a) = (vec![0.0; n], vec![0.0; n]);
+        let eb = bending_energy_masked(
+            t.positions(),
+            &t.periodic_box(),
+            m.surface(),
+            &bending_params(t.params()),
+            Some(&skip),
+            &mut g,
+            &mut a,
+        )
+        .unwrap();
+        assert_eq!(
+            m.energies().unwrap().bending.to_bits(),
+            eb.to_bits(),
+            "block {block}"
+        );
+    }
+    assert!(
+        open_counts.len() > 1,
+        "the holes never changed: {open_counts:?}"
+    );
+    assert!(changed > 0, "the surface never changed");
+}
+
+/// The option `stroma_fixed_z`: stromal cells keep their heights to the bit (with the z anchor on, which
+/// moves every other node, and with Heun's method, whose stages see the constraint too) while they move
+/// in x and y and the epithelium moves in z; off, the stroma moves in z. A value other than 0 or 1 is
+/// refused.
+#[test]
+fn stroma_fixed_z_keeps_stromal_heights() {
+    use epithelium::integrate::Method;
+    use epithelium::model::StepOptions;
+    let mut on = Params::default();
+    assert!(on.set("stroma_fixed_z", 2.0).is_err());
+    on.set("stroma_fixed_z", 1.0).unwrap();
+    let s = LatticeSize {
+        nx: 8,
+        ny: 10,
+        nz: 3,
+        ng: 1,
+    };
+    for (p, fixed) in [(on, true), (Params::default(), false)] {
+        for method in [Method::Euler, Method::Heun] {
+            let mut m = Model::new(new_lattice(s, [0.1; 3], p, 5).unwrap()).unwrap();
+            m.set_options(StepOptions {
+                z_anchor: true,
+                ..*m.options()
+            })
+            .unwrap();
+            m.set_method(method).unwrap();
+            let start = m.tissue().positions().to_vec();
+            m.step(100).unwrap();
+            let (kinds, now) = (m.tissue().kinds(), m.tissue().positions());
+            let moved = |k: Kind, d: usize| {
+                (0..now.len())
+                    .filter(|&i| kinds[i] == k)
+                    .map(|i| (now[i][d] - start[i][d]).abs())
+                    .fold(0.0, f64::max)
+            };
+            assert!(moved(Kind::Stromal, 0) > 1e-4 && moved(Kind::Stromal, 1) > 1e-4);
+            assert!(moved(Kind::Epithelial, 2) > 1e-4);
+            if fixed {
+                assert_eq!(moved(Kind::Stromal, 2), 0.0, "{method:?}");
+            } else {
+                assert!(moved(Kind::Stromal, 2) > 1e-4, "{method:?}");
+            }
+        }
+    }
+}

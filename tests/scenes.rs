@@ -384,3 +384,72 @@ fn command_line_variant_selects_the_variants_that_run() {
     );
     assert!(!out2.exists(), "a refused run created its output folder");
 }
+
+/// The epithelium's profile across x: the largest difference between the mean z of the epithelial cells
+/// of two 1 CD wide x bins.
+fn epithelial_profile_range(m: &epithelium::Model) -> f64 {
+    let t = m.tissue();
+    let bins = t.periodic_box().lx.ceil() as usize;
+    let (mut sum, mut count) = (vec![0.0; bins], vec![0usize; bins]);
+    for (p, k) in t.positions().iter().zip(t.kinds()) {
+        if *k == epithelium::Kind::Epithelial {
+            let b = (p[0].floor() as usize).min(bins - 1);
+            sum[b] += p[2];
+            count[b] += 1;
+        }
+    }
+    let means: Vec<f64> = (0..bins)
+        .filter(|&b| count[b] > 0)
+        .map(|b| sum[b] / count[b] as f64)
+        .collect();
+    let (lo, hi) = means
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &z| {
+            (l.min(z), h.max(z))
+        });
+    hi - lo
+}
+
+/// `scenes/migration_supported.toml` (the deformable migration with the options `bending_closed_stars`
+/// and `stroma_fixed_z`; README, "The paper's three experiments"), shortened to its first 10 h: its
+/// epithelium stays flat across x (the bin means of z within 0.2 CD; 0.06 in the full run's first 10
+/// h) and its stroma at its heights, where MODEL.md's deformable tissue (`scenes/migration.toml`) has
+/// already arched over the proliferative region (0.63 CD; 0.4 asserted). The full 480 h run, its
+/// migration times against the fixed variant's and its z distributions are in the README, by
+/// `epithelium run scenes/migration_supported.toml`.
+#[test]
+fn supported_migration_stays_flat_where_the_model_arches() {
+    use epithelium::scene::run::build_model;
+    let s = scene("migration_supported");
+    let v = s.variant("supported").unwrap();
+    assert!(v.params.bending_closed_stars == 1.0 && v.params.stroma_fixed_z == 1.0 && !v.pin);
+    let f = s.variant("fixed").unwrap();
+    assert!(f.pin && f.params == scene("migration").variant("fixed").unwrap().params);
+    let mut m = build_model(&s, v, s.seed).unwrap();
+    let stromal_z = |m: &epithelium::Model| -> std::collections::BTreeMap<u64, u64> {
+        let t = m.tissue();
+        (0..t.len())
+            .filter(|&i| t.kinds()[i] == epithelium::Kind::Stromal)
+            .map(|i| (t.ids()[i], t.positions()[i][2].to_bits()))
+            .collect()
+    };
+    let z0 = stromal_z(&m);
+    m.step(10_000).unwrap();
+    let range = epithelial_profile_range(&m);
+    assert!(
+        range < 0.2,
+        "supported: epithelial z across x varies by {range} CD"
+    );
+    let e = m.events();
+    assert!(e.divisions > 10 && e.apoptosis_onsets > 10, "{e:?}");
+    assert_eq!(stromal_z(&m), z0, "the stroma keeps its heights");
+    let model = scene("migration");
+    let d = model.variant("deformable").unwrap();
+    let mut m = build_model(&model, d, model.seed).unwrap();
+    m.step(10_000).unwrap();
+    let arched = epithelial_profile_range(&m);
+    assert!(
+        arched > 0.4,
+        "MODEL.md's deformable tissue: {arched} CD only"
+    );
+}

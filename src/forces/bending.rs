@@ -428,13 +428,71 @@ pub fn bending_energy(
     g: &mut [f64],
     area: &mut [f64],
 ) -> Result<f64, ForceError> {
+    bending_energy_masked(r, bx, tris, params, None, g, area)
+}
+
+/// [`bending_energy`] without the vertices `skip` marks (one entry per node; `None`: none skipped), as
+/// [`open_star_vertices`] marks the rims of holes for the option `bending_closed_stars`.
+pub fn bending_energy_masked(
+    r: &[Vec3],
+    bx: &PeriodicBox,
+    tris: &[PeriodicTriangle],
+    params: &BendingParams,
+    skip: Option<&[bool]>,
+    g: &mut [f64],
+    area: &mut [f64],
+) -> Result<f64, ForceError> {
     params.validate()?;
+    if let Some(s) = skip {
+        check_len("skip", s.len(), r.len())?;
+    }
     curvature(r, bx, tris, g, area)?;
+    let skipped = |j: usize| skip.is_some_and(|s| s[j]);
     Ok(g.iter()
         .zip(area.iter())
-        .filter(|(_, &a)| a > 0.0)
-        .map(|(&gj, _)| params.energy(gj))
+        .enumerate()
+        .filter(|&(j, (_, &a))| a > 0.0 && !skipped(j))
+        .map(|(_, (&gj, _))| params.energy(gj))
         .sum())
+}
+
+/// Marks in `open` (resized to `n`, one entry per node) the vertices whose star in the surface `tris` is
+/// not closed: the ends of every edge that is not in exactly two triangles (an edge is its two nodes
+/// and their relative image shift, so that an edge across the periodic boundary is one edge). On a
+/// closed surface nothing is marked; a triangle missing from one marks its three corners. `keys` is
+/// scratch. Errors: an index out of range (nothing marked).
+pub fn open_star_vertices(
+    n: usize,
+    tris: &[PeriodicTriangle],
+    keys: &mut Vec<(u32, u32, [i32; 2])>,
+    open: &mut Vec<bool>,
+) -> Result<(), ForceError> {
+    check_triangles(n, tris)?;
+    keys.clear();
+    for t in tris {
+        for k in 0..3 {
+            let (a, b) = (
+                (t.v[k], t.shift[k]),
+                (t.v[(k + 1) % 3], t.shift[(k + 1) % 3]),
+            );
+            let (a, b) = if (a.0, a.1) <= (b.0, b.1) {
+                (a, b)
+            } else {
+                (b, a)
+            };
+            keys.push((a.0, b.0, [b.1[0] - a.1[0], b.1[1] - a.1[1]]));
+        }
+    }
+    keys.sort_unstable();
+    open.clear();
+    open.resize(n, false);
+    for run in keys.chunk_by(|x, y| x == y) {
+        if run.len() != 2 {
+            open[run[0].0 as usize] = true;
+            open[run[0].1 as usize] = true;
+        }
+    }
+    Ok(())
 }
 
 /// Adds `-grad U_b` into `forces` (with [`BendingForm::Supplement`], the supplement's force instead:
@@ -457,15 +515,36 @@ pub fn bending_forces(
     coef: &mut [[f64; 2]],
     forces: &mut [Vec3],
 ) -> Result<f64, ForceError> {
+    bending_forces_masked(r, bx, tris, params, None, g, area, coef, forces)
+}
+
+/// [`bending_forces`] of the potential without the vertices `skip` marks (see
+/// [`bending_energy_masked`]): their `a_j = b_j = 0`, so the force is the exact gradient of
+/// `sum_{j not skipped} beta psi(G_j)` (the skipped vertices still move under their neighbours' terms).
+#[allow(clippy::too_many_arguments)]
+pub fn bending_forces_masked(
+    r: &[Vec3],
+    bx: &PeriodicBox,
+    tris: &[PeriodicTriangle],
+    params: &BendingParams,
+    skip: Option<&[bool]>,
+    g: &mut [f64],
+    area: &mut [f64],
+    coef: &mut [[f64; 2]],
+    forces: &mut [Vec3],
+) -> Result<f64, ForceError> {
     params.validate()?;
     let n = r.len();
     check_len("coef", coef.len(), n)?;
     check_len("forces", forces.len(), n)?;
+    if let Some(s) = skip {
+        check_len("skip", s.len(), n)?;
+    }
     curvature(r, bx, tris, g, area)?;
     let mut energy = 0.0;
     for j in 0..n {
         let aj = area[j];
-        if aj > 0.0 {
+        if aj > 0.0 && !skip.is_some_and(|s| s[j]) {
             let gj = g[j];
             let (u, du) = params.energy_and_derivative(gj);
             let a = du / aj;
@@ -777,6 +856,120 @@ mod tests {
         assert_eq!(angle(1.0, -1e300), PI);
         assert_eq!(angle(1.0, f64::INFINITY), 0.0);
         assert!(angle(1.0, f64::NAN).is_nan());
+    }
+
+    fn open_stars(s: &System) -> Vec<bool> {
+        let (mut keys, mut open) = (Vec::new(), Vec::new());
+        open_star_vertices(s.r.len(), &s.tris, &mut keys, &mut open).unwrap();
+        open
+    }
+
+    /// A closed periodic sheet has no open star; a missing triangle opens exactly its three corners' stars,
+    /// two missing neighbours exactly their four corners'; an index out of range is an error.
+    #[test]
+    fn open_stars_are_the_rims_of_holes() {
+        let mut s = triangular_sheet(8, 10);
+        assert!(open_stars(&s).iter().all(|&o| !o));
+        let t0 = s.tris.remove(17);
+        let marked = |o: &[bool]| -> Vec<usize> { (0..o.len()).filter(|&j| o[j]).collect() };
+        let mut corners: Vec<usize> = t0.v.iter().map(|&v| v as usize).collect();
+        corners.sort_unstable();
+        assert_eq!(marked(&open_stars(&s)), corners);
+        // A triangle sharing an edge with the hole (two of its corners).
+        let k = s
+            .tris
+            .iter()
+            .position(|t| t.v.iter().filter(|v| t0.v.contains(v)).count() == 2)
+            .unwrap();
+        let t1 = s.tris.remove(k);
+        corners.extend(t1.v.iter().map(|&v| v as usize));
+        corners.sort_unstable();
+        corners.dedup();
+        assert_eq!(corners.len(), 4);
+        assert_eq!(marked(&open_stars(&s)), corners);
+        let (mut keys, mut open) = (Vec::new(), Vec::new());
+        assert!(open_star_vertices(3, &s.tris, &mut keys, &mut open).is_err());
+    }
+
+    /// The option `bending_closed_stars`: on a sheet with a hole, the masked force is the exact gradient of
+    /// the potential without the rim's vertices (central differences), and it differs from the whole
+    /// potential's force (the rim's `G_j` measure the hole); on the closed sheet nothing is masked and
+    /// the force is the same to the bit.
+    #[test]
+    fn closed_star_bending_is_the_gradient_of_the_restricted_potential() {
+        let p = BendingParams::default();
+        let mut s = (0..)
+            .map(|k| perturbed_sheet(7 + 100 * k))
+            .find(|s| min_abs_g(s) > 1e-3)
+            .unwrap();
+        let n = s.r.len();
+        let masked = |s: &System, skip: &[bool]| {
+            let (mut g, mut a, mut c) = (vec![0.0; n], vec![0.0; n], vec![[0.0; 2]; n]);
+            let mut f = vec![[0.0; 3]; n];
+            let u = bending_forces_masked(
+                &s.r,
+                &s.bx,
+                &s.tris,
+                &p,
+                Some(skip),
+                &mut g,
+                &mut a,
+                &mut c,
+                &mut f,
+            )
+            .unwrap();
+            (f, u)
+        };
+        // Closed: no vertex skipped, the same bits as the unmasked force.
+        let none = open_stars(&s);
+        assert!(none.iter().all(|&o| !o));
+        assert_eq!(masked(&s, &none), {
+            let (f, u, _, _) = forces(&s, &p);
+            (f, u)
+        });
+        // A hole.
+        s.tris.remove(40);
+        let skip = open_stars(&s);
+        assert_eq!(skip.iter().filter(|&&o| o).count(), 3);
+        let (f, u) = masked(&s, &skip);
+        let (mut g, mut a) = (vec![0.0; n], vec![0.0; n]);
+        let mut e = |x: &[Vec3]| {
+            bending_energy_masked(x, &s.bx, &s.tris, &p, Some(&skip), &mut g, &mut a).unwrap()
+        };
+        assert!((e(&s.r) - u).abs() <= 1e-12 * u.abs().max(1.0));
+        let all: Vec<usize> = (0..n).collect();
+        let fd = fd_forces(&s.r, &all, H, &mut e);
+        let err = rel_error(&fd, &f);
+        assert!(err <= 1e-6, "relative error {err}");
+        let (whole, _, gw, _) = forces(&s, &p);
+        let rim_g = (0..n)
+            .filter(|&j| skip[j])
+            .map(|j| gw[j].abs())
+            .fold(0.0, f64::max);
+        let diff = whole
+            .iter()
+            .zip(&f)
+            .map(|(a, b)| norm(sub(*a, *b)))
+            .fold(0.0, f64::max);
+        assert!(
+            rim_g > 1.0 && diff > 0.1 * max_abs(&whole),
+            "rim |G| {rim_g}, difference {diff}"
+        );
+        // A mask of the wrong length is refused.
+        let (mut g, mut a, mut c) = (vec![0.0; n], vec![0.0; n], vec![[0.0; 2]; n]);
+        let mut f = vec![[0.0; 3]; n];
+        assert!(bending_forces_masked(
+            &s.r,
+            &s.bx,
+            &s.tris,
+            &p,
+            Some(&skip[1..]),
+            &mut g,
+            &mut a,
+            &mut c,
+            &mut f
+        )
+        .is_err());
     }
 
     #[test]

@@ -229,9 +229,11 @@ impl Model {
         let kinds = self.tissue.kinds();
         let anchor = z_anchor_force(self.options.z_anchor, f, kinds);
         let pinned = self.options.pin_height.is_some();
+        let stroma_fixed = self.tissue.params().stroma_fixed_z != 0.0;
         out.clear();
         out.extend(f.iter().zip(kinds).map(|(v, k)| {
-            let vz = if pinned && *k == Kind::Epithelial {
+            let vz = if (pinned && *k == Kind::Epithelial) || (stroma_fixed && *k == Kind::Stromal)
+            {
                 0.0
             } else {
                 (v[2] - anchor) / nu
@@ -415,7 +417,11 @@ impl Model {
             h = next_h;
             let kept = matches!(self.update_connectivity()?, UpdateOutcome::Kept);
             // First same as last: k4 was evaluated at x1 on this connectivity.
-            fsal = bs32 && kept && !wrapped && self.options.pin_height.is_none();
+            fsal = bs32
+                && kept
+                && !wrapped
+                && self.options.pin_height.is_none()
+                && self.tissue.params().stroma_fixed_z == 0.0;
             if fsal {
                 let [k1, _, _, k4] = &mut w.k;
                 std::mem::swap(k1, k4);

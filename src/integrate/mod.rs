@@ -234,13 +234,25 @@ impl Model {
         Ok(())
     }
 
-    /// Pins, the finiteness check, wrap into the box: then `next` becomes the positions (the connectivity's
+    /// Pins (the epithelial `pin_height`, the stroma's heights with `stroma_fixed_z`), the finiteness check, wrap into the box: then `next` becomes the positions (the connectivity's
     /// shifts follow the wraps). Returns whether a node wrapped. On error nothing changes.
     pub(crate) fn commit_positions(&mut self, next: &mut [Vec3]) -> Result<bool> {
         if let Some(z) = self.options.pin_height {
             for (r, k) in next.iter_mut().zip(self.tissue.kinds()) {
                 if *k == Kind::Epithelial {
                     r[2] = z;
+                }
+            }
+        }
+        // The parameter `stroma_fixed_z`: stromal cells keep their heights (they move in x and y only).
+        if self.tissue.params().stroma_fixed_z != 0.0 {
+            for ((r, k), now) in next
+                .iter_mut()
+                .zip(self.tissue.kinds())
+                .zip(self.tissue.positions())
+            {
+                if *k == Kind::Stromal {
+                    r[2] = now[2];
                 }
             }
         }

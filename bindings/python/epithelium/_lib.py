@@ -96,7 +96,7 @@ class LibraryError(ImportError):
 
 
 class _Params(Structure):
-    """``epi_params`` of ABI version 1 (23 named doubles and 21 reserved ones)."""
+    """``epi_params`` of ABI version 1 (25 named doubles and 19 reserved ones)."""
 
     _fields_ = [
         (name, c_double)
@@ -124,8 +124,10 @@ class _Params(Structure):
             "bending_delta",
             "cell_triangulation",
             "bending_supplement",
+            "bending_closed_stars",
+            "stroma_fixed_z",
         )
-    ] + [("reserved", c_double * 21)]
+    ] + [("reserved", c_double * 19)]
 
 
 class _Events(Structure):
