@@ -214,6 +214,32 @@ impl Quads {
         None
     }
 
+    /// The entry `(u, s)` of face `k` of `t` and [`Quads::back_face`]`(u, t, -s)`, the face of `u`
+    /// back to `t`. For a coded `s` the reverse's code is `124 - code` (each base-5 digit `x + 2`
+    /// becomes `2 - x`), so the faces of `u` are matched by their codes, without decoding: the same
+    /// face, since a code names one offset and an offset with a code is never kept under [`WIDE`]
+    /// ([`Quads::set_shift`]).
+    #[inline(always)]
+    pub fn with_back_face(&self, t: usize, k: usize) -> (Neighbour, Option<usize>) {
+        let (u, c) = (self.tet[t][k], self.code[t][k]);
+        if c == WIDE {
+            let s = self.decode(t, k, c);
+            return (
+                (u, s),
+                self.back_face(u as usize, t as u32, [-s[0], -s[1], -s[2]]),
+            );
+        }
+        let (back, s) = (124 - c, DECODE[c as usize]);
+        if let (Some(n), Some(cu)) = (self.tet.get(u as usize), self.code.get(u as usize)) {
+            for j in 0..4 {
+                if n[j] == t as u32 && cu[j] == back {
+                    return ((u, s), Some(j));
+                }
+            }
+        }
+        ((u, s), None)
+    }
+
     /// The neighbour across face `k` of `t`.
     #[inline(always)]
     pub fn get(&self, t: usize, k: usize) -> Neighbour {
@@ -413,6 +439,48 @@ mod tests {
                     .filter(|e| encode(e.1).is_none())
                     .count()
         );
+    }
+
+    /// `with_back_face` is `get` and `back_face` of the reversed shift, on rows whose entries name a
+    /// few tetrahedra with coded and wide shifts (each other's reverses, or not), several faces
+    /// matching or none.
+    #[test]
+    fn back_faces_by_code_equal_back_faces_by_shift() {
+        let shifts: [Offset; 8] = [
+            [0, 0, 0],
+            [1, 0, -1],
+            [-1, 0, 1],
+            [2, -2, 2],
+            [-2, 2, -2],
+            [3, 0, 0],
+            [-3, 0, 0],
+            [0, 1, 0],
+        ];
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut next = |m: u64| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x % m
+        };
+        let n = 6;
+        let mut a = Adjacency::default();
+        for _ in 0..n {
+            let row = [0; 4].map(|_| (next(n as u64 + 1) as u32, shifts[next(8) as usize]));
+            a.push(row);
+        }
+        let mut found = 0;
+        for _ in 0..2000 {
+            let (t, k) = (next(n as u64) as usize, next(4) as usize);
+            let (u, s) = a.get(t, k);
+            let want = a.back_face(u as usize, t as u32, [-s[0], -s[1], -s[2]]);
+            found += usize::from(want.is_some());
+            assert_eq!(a.with_back_face(t, k), ((u, s), want), "{t} {k}");
+            // Rewrite an entry at random for the next round.
+            let (v, j) = (next(n as u64) as usize, next(4) as usize);
+            a.set(v, j, (next(n as u64 + 1) as u32, shifts[next(8) as usize]));
+        }
+        assert!(found > 50, "{found}");
     }
 
     /// `filled` equals the same rows pushed one by one, for a coded and for a wide entry.

@@ -466,14 +466,11 @@ impl PeriodicDelaunay {
     /// The vertex across face `k` of tetrahedron `t`, in `t`'s frame (`None` only on an inconsistent
     /// complex).
     pub fn opposite(&self, t: usize, k: usize) -> Option<Image> {
-        let (u, sh) = self.adjacent.get(t, k);
         // On a consistent complex the face of `u` towards `t` (the entry naming `t` with the reverse
         // shift) is opposite the vertex across: four comparisons of the adjacency's entries instead of
         // twelve of images (this ran for every exact test of a face).
-        if let Some(j) = self
-            .adjacent
-            .back_face(u as usize, t as u32, [-sh[0], -sh[1], -sh[2]])
-        {
+        let ((u, sh), back) = self.adjacent.with_back_face(t, k);
+        if let Some(j) = back {
             let (m, o) = self.tets.get(u as usize, j);
             return Some((m, [o[0] + sh[0], o[1] + sh[1], o[2] + sh[2]]));
         }

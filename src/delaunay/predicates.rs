@@ -12,7 +12,11 @@
 //!                                                                   positively oriented a,b,c,d)
 //! ```
 //!
-//! are evaluated in three stages: (1) all offsets equal: `robust::orient3d` / `robust::insphere` on the
+//! are evaluated in stages: (0) a semi-static filter, on every test: the differences rounded once,
+//! branch-free, their error bounded from the largest difference and the largest offset difference, and
+//! the determinant's rounding from the largest difference alone (`Frame::insphere_semi_static`,
+//! `Frame::orient3d_semi_static`; it certifies nearly every test of a simulation); when it cannot
+//! certify the sign, (1) all offsets equal: `robust::orient3d` / `robust::insphere` on the
 //! raw node coordinates (a common translation changes neither determinant); (2) a floating-point
 //! evaluation carrying a rigorous running absolute error bound (every rounding of every operation is
 //! bounded by `u |result|`, `u = 2^-53`, and propagated); (3) exact expansion arithmetic. The result is
@@ -70,11 +74,18 @@ pub(crate) fn narrow_offset(o: [i32; 3]) -> Option<[i8; 3]> {
 
 /// `im` with `d` added to its x and y offsets (a renaming through wrap shifts), when the offsets stay
 /// within [`OFFSET_BOUND`].
-#[inline]
+#[inline(always)]
 pub(crate) fn moved_image(im: Image, d: [i32; 2]) -> Option<Image> {
-    // Written out, not `im.1.map(..)`: the hot paths' array maps were calls out of line.
-    let o = [i32::from(im.1[0]), i32::from(im.1[1]), i32::from(im.1[2])];
-    Some((im.0, narrow_offset([o[0] + d[0], o[1] + d[1], o[2]])?))
+    // Written out, not `im.1.map(..)`: the hot paths' array maps were calls out of line. The three
+    // range tests (as `narrow_offset`'s) and-ed without short circuit: one branch, not three (the
+    // connectivity's exact tests move five images each).
+    let o = [
+        i32::from(im.1[0]) + d[0],
+        i32::from(im.1[1]) + d[1],
+        i32::from(im.1[2]),
+    ];
+    let fits = |x: i32| (x.wrapping_add(OFFSET_BOUND) as u32) <= 2 * OFFSET_BOUND as u32;
+    (fits(o[0]) & fits(o[1]) & fits(o[2])).then_some((im.0, [o[0] as i8, o[1] as i8, o[2] as i8]))
 }
 
 /// The coordinates the predicates read: base positions (nodes, then any auxiliary vertices) and the
@@ -384,6 +395,36 @@ fn insphere_gradient_of<T: Interval>(r: &[[T; 3]; 4]) -> [[T; 3]; 5] {
         gradient_row(&rows, &s01, &c23, 3),
     ];
     [g[0], g[1], g[2], g[3], minus_sum(&g)]
+}
+
+/// `orient3d` of the rows `d_i` against the origin, evaluated as `orient3d_bounded` does (the same
+/// operations in the same order, without its bound).
+#[inline(always)]
+fn orient3d_det(d: [[f64; 3]; 3]) -> f64 {
+    let [[adx, ady, adz], [bdx, bdy, bdz], [cdx, cdy, cdz]] = d;
+    adz * (bdx * cdy - cdx * bdy) + bdz * (cdx * ady - adx * cdy) + cdz * (adx * bdy - bdx * ady)
+}
+
+/// `insphere` of the rows `d_i` against the origin, evaluated as [`insphere_bounded`] does (the same
+/// operations in the same order, without its bound).
+#[inline(always)]
+fn insphere_det(d: [[f64; 3]; 4]) -> f64 {
+    let [[aex, aey, aez], [bex, bey, bez], [cex, cey, cez], [dex, dey, dez]] = d;
+    let ab = aex * bey - bex * aey;
+    let bc = bex * cey - cex * bey;
+    let cd = cex * dey - dex * cey;
+    let da = dex * aey - aex * dey;
+    let ac = aex * cey - cex * aey;
+    let bd = bex * dey - dex * bey;
+    let abc = aez * bc - bez * ac + cez * ab;
+    let bcd = bez * cd - cez * bd + dez * bc;
+    let cda = cez * da + dez * ac + aez * cd;
+    let dab = dez * ab + aez * bd + bez * da;
+    let alift = aex * aex + aey * aey + aez * aez;
+    let blift = bex * bex + bey * bey + bez * bez;
+    let clift = cex * cex + cey * cey + cez * cez;
+    let dlift = dex * dex + dey * dey + dez * dez;
+    (dlift * abc - clift * dab) + (blift * cda - alift * bcd)
 }
 
 /// `(a - e) + k L` with its rounding error bound.
@@ -714,6 +755,106 @@ impl Frame<'_> {
         Fe { v, e }
     }
 
+    /// The differences `p_i - o` rounded, branch-free, with the largest `|rounded difference|` `m` and
+    /// a bound `err` on every difference's rounding error (the semi-static filters' inputs).
+    ///
+    /// Each coordinate is `s + t` with `s = a - e` and `t = k L + j S` (`j` the z offset, `S` the
+    /// shear; `t = k L` for z), every operation rounded: `t1 = fl(k L)`, `t2 = fl(j S)`,
+    /// `t = fl(t1 + t2)`, `s = fl(a - e)`, `v = fl(s + t)`. Each rounding errs by at most `u` times the
+    /// rounded result's magnitude (round to nearest in the normal range; the sums and differences of
+    /// doubles that land in the subnormal range are exact), so `|v - exact| <= u (|v| + |s| + |t| + |t1| + |t2|)`. With
+    /// `K = max |k|, |j|` over the test and `Λ = max(lx + |sx|, ly + |sy|, lz)`:
+    /// `|t1| + |t2| <= K Λ (1 + u)`, `|t| <= K Λ (1 + u)^2`, and `|s| <= |s + t| + |t| <=
+    /// |v| (1 + 2u) + |t|`; so `|v - exact| <= u (1 + u)^2 (2 |v| + 3 K Λ) <=
+    /// u (2 m + 3 K Λ) (1 + 1e-10)`, the relative slack also covering this bound's own few
+    /// roundings. A product `k L` or `j S` lands in the subnormal range only with a period or shear
+    /// below `2^-1022` (which `build::in_range` refuses); it then errs by at most `2^-1075`, which the
+    /// slack `1e-10 u (2 m + 3 K Λ)` covers unless `2 m + 3 K Λ < 2^-988`, and then every difference,
+    /// error and `M` below is under `2^-987`, so that the filters' bounds, to which this error would
+    /// add at most `360 M^4 2^-1074`, are far below the `1e-290` floor of `certain_sign` anyway.
+    /// Finite for every accepted input (`|x| <= 1e50`, `K <= 126`).
+    #[inline(always)]
+    fn semi_static_differences<const N: usize>(
+        &self,
+        p: [Image; N],
+        o: Image,
+    ) -> ([[f64; 3]; N], f64, f64) {
+        let e = self.base[o.0 as usize];
+        let (l, sh) = (self.len, self.shear);
+        let mut d = [[0.0; 3]; N];
+        let (mut m, mut k) = (0.0f64, 0.0f64);
+        // `if x > y { x } else { y }`, not `f64::max`: one instruction (the operands are never NaN
+        // here when the result matters: a NaN difference makes the determinant NaN, never certain).
+        let top = |x: f64, y: f64| if x > y { x } else { y };
+        for (q, dq) in p.iter().zip(d.iter_mut()) {
+            let a = self.base[q.0 as usize];
+            let [ox, oy, oz] = offset_diff(*q, o);
+            let (ox, oy, oz) = (f64::from(ox), f64::from(oy), f64::from(oz));
+            *dq = [
+                (a[0] - e[0]) + (ox * l[0] + oz * sh[0]),
+                (a[1] - e[1]) + (oy * l[1] + oz * sh[1]),
+                (a[2] - e[2]) + oz * l[2],
+            ];
+            m = top(top(top(m, dq[0].abs()), dq[1].abs()), dq[2].abs());
+            k = top(top(top(k, ox.abs()), oy.abs()), oz.abs());
+        }
+        let lam = top(top(l[0] + sh[0].abs(), l[1] + sh[1].abs()), l[2]);
+        (d, m, U * (2.0 * m + 3.0 * k * lam) * (1.0 + 1e-10))
+    }
+
+    /// The sign of `insphere(a, b, c, d, e)` on the exact image points when a semi-static bound
+    /// certifies it, else `None` (then the other stages decide).
+    ///
+    /// The determinant is [`insphere_bounded`]'s evaluation on the rounded differences `d_i`
+    /// ([`Frame::semi_static_differences`], `|d_ic| <= m`, each within `err` of the exact one). Its
+    /// rounding, against the exact determinant of the `d_i`, is bounded level by level (bound on the
+    /// magnitude, then on the accumulated error, in units of `u m^k`, first order): products
+    /// `x y` (1, 1); the 2x2 minors (2, 4); the three products `z * minor` (2, 6), their sum (6, 28);
+    /// the lifts `x^2 + y^2 + z^2` (3, 8); `lift * 3x3` (18, 3*28 + 6*8 + 18 = 150); the four terms'
+    /// sum (72, 744). So `744 u m^5`; `1024 u m^5` covers the neglected higher-order terms and the
+    /// underflow: a product that underflows errs by at most `eta = 2^-1075` absolutely, which the
+    /// evaluation multiplies by at most `180 m^3 + 36 m^2 + 4` in all (the later factors), below
+    /// `280 u m^5` when `m >= 1` and below `1e-290` (the floor of `certain_sign`) when `m < 1`. The
+    /// input term is [`insphere_bounded`]'s: the determinant's derivative in any of the twelve
+    /// differences is at most `30 M^4` along the segment to the exact ones (`M = m (1 + 4u) + err`),
+    /// so `12 * 30 M^4 err`. Overflow: every intermediate is below `72 m^5 (1 + 1e-10)`, finite when
+    /// `m <= 1e60` (the test refuses larger `m`; accepted inputs give `m` below `3e52`).
+    #[inline(always)]
+    pub(super) fn insphere_semi_static(&self, p: [Image; 5]) -> Option<i32> {
+        let (d, m, err) = self.semi_static_differences([p[0], p[1], p[2], p[3]], p[4]);
+        let det = insphere_det(d);
+        let mm = m * (1.0 + 4.0 * U) + err;
+        let m2 = mm * mm;
+        let bound = m2 * m2 * (1024.0 * U * m + 360.0 * err);
+        if m > 1e60 {
+            return None;
+        }
+        Fe { v: det, e: bound }.certain_sign()
+    }
+
+    /// As [`Frame::insphere_semi_static`], for `orient3d(a, b, c, d)`: the sign when a semi-static
+    /// bound certifies it, else `None`.
+    ///
+    /// The determinant is `orient3d_bounded`'s evaluation on the rounded differences
+    /// ([`orient3d_det`]); its rounding, level by level (magnitude, accumulated error in units of
+    /// `u m^k`): products (1, 1), the 2x2 minors (2, 4), `z * minor` (2, 6), the sum of three (6, 28):
+    /// `28 u m^3`, and `32 u m^3` covers the higher-order terms and the underflow (at most `eta` per
+    /// product, multiplied by at most `6 m + 3` in all: below `4 u m^3` when `m >= 1`, below `1e-290`
+    /// when `m < 1`). The input term: each of the nine entries moves by at most `err`, with a cofactor
+    /// of at most `2 M^2` along the way, so `18 M^2 err`. Intermediates stay below `6 m^3 (1 + 1e-10)`:
+    /// finite for `m <= 1e60`.
+    #[inline(always)]
+    pub(super) fn orient3d_semi_static(&self, p: [Image; 4]) -> Option<i32> {
+        let (d, m, err) = self.semi_static_differences([p[0], p[1], p[2]], p[3]);
+        let det = orient3d_det(d);
+        let mm = m * (1.0 + 4.0 * U) + err;
+        let bound = mm * (32.0 * U * m * m + 18.0 * err * mm);
+        if m > 1e60 {
+            return None;
+        }
+        Fe { v: det, e: bound }.certain_sign()
+    }
+
     /// Floating-point coordinates of an image (rounded; for geometry that needs no exactness).
     #[inline]
     pub fn coord(&self, p: Image) -> [f64; 3] {
@@ -724,6 +865,16 @@ impl Frame<'_> {
 
     /// Exact sign of `orient3d(a, b, c, d)` on the image points.
     pub fn orient3d(&self, p: [Image; 4]) -> i32 {
+        match self.orient3d_semi_static(p) {
+            Some(s) => s,
+            None => self.orient3d_unfiltered(p),
+        }
+    }
+
+    /// [`Frame::orient3d`] past the semi-static filter (out of line, as
+    /// [`Frame::insphere_unfiltered`]).
+    #[inline(never)]
+    fn orient3d_unfiltered(&self, p: [Image; 4]) -> i32 {
         let o = p[3].1;
         if p[0].1 == o && p[1].1 == o && p[2].1 == o {
             let b = |i: usize| c3(self.base[p[i].0 as usize]);
@@ -747,6 +898,17 @@ impl Frame<'_> {
 
     /// Exact sign of `insphere(a, b, c, d, e)` on the image points (no perturbation).
     pub fn insphere(&self, p: [Image; 5]) -> i32 {
+        match self.insphere_semi_static(p) {
+            Some(s) => s,
+            None => self.insphere_unfiltered(p),
+        }
+    }
+
+    /// [`Frame::insphere`] past the semi-static filter: the same-offset stage, the tighter bound of
+    /// [`Frame::insphere_value`], the exact expansions. Out of line: inlined, its values shared
+    /// registers with the filter's (spilled to the stack on the filter's path).
+    #[inline(never)]
+    fn insphere_unfiltered(&self, p: [Image; 5]) -> i32 {
         let o = p[4].1;
         if p[..4].iter().all(|q| q.1 == o) {
             let b = |i: usize| c3(self.base[p[i].0 as usize]);

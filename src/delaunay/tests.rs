@@ -161,6 +161,222 @@ fn exact_predicates_are_translation_invariant() {
     }
 }
 
+/// The semi-static filters of `Frame::insphere` / `Frame::orient3d` never certify a wrong sign:
+/// against the expansion arithmetic alone, on (1) exactly cospherical / coplanar images spread over
+/// periodic offsets (value 0: no sign may be claimed), (2) those with one base coordinate moved by a
+/// few ulps (the sign is the perturbation's, far below the rounding of the differences), (3) points
+/// placed on the rounded circumsphere / plane of others, with large offsets, non-representable
+/// periods and a shear (the sign decided by the roundings), and (4) random quintuples.
+#[test]
+fn semi_static_filters_never_certify_a_wrong_sign() {
+    let mut rng = ChaCha8Rng::seed_from_u64(19);
+    let ulps = |x: f64, k: i64| f64::from_bits((x.to_bits() as i64 + k) as u64);
+    // Zeros met, zeros refused, signs certified, quintuples tested; orient3d certified.
+    let mut seen = [0usize; 5];
+    let check5 = |f: &Frame, p: [Image; 5], seen: &mut [usize; 5]| {
+        let exact = f.insphere_exact(p, None);
+        let fast = f.insphere_semi_static(p);
+        if let Some(s) = fast {
+            assert_eq!(s, exact, "insphere {p:?}");
+            seen[2] += 1;
+        }
+        if exact == 0 {
+            seen[0] += 1;
+            assert_eq!(fast, None, "insphere {p:?}");
+            seen[1] += 1;
+        }
+        assert_eq!(f.insphere(p), exact, "{p:?}");
+        seen[3] += 1;
+        let q = [p[0], p[1], p[2], p[3]];
+        let exact = f.orient3d_exact(q);
+        let fast = f.orient3d_semi_static(q);
+        if let Some(s) = fast {
+            assert_eq!(s, exact, "orient3d {q:?}");
+            seen[4] += 1;
+        }
+        if exact == 0 {
+            assert_eq!(fast, None, "orient3d {q:?}");
+        }
+        assert_eq!(f.orient3d(q), exact, "{q:?}");
+    };
+
+    // (1), (2): integer points on the sphere of radius 5 (and on planes through it), every image
+    // given a random offset and its base the point minus that offset's translation (integers: the
+    // image is exactly the point), in a box with an integer shear.
+    let sp = sphere_points();
+    for shear in [[0.0, 0.0], [5.0, -3.0]] {
+        let len = [16.0, 16.0, 16.0];
+        for _ in 0..400 {
+            let mut idx: Vec<usize> = (0..sp.len()).collect();
+            for i in 0..5 {
+                let j = rng.random_range(i..idx.len());
+                idx.swap(i, j);
+            }
+            let c = [0, 1, 2].map(|_| rng.random_range(-40..=40) as f64);
+            let mut base = Vec::new();
+            let mut p = [(0u32, [0i8; 3]); 5];
+            for (i, q) in p.iter_mut().enumerate() {
+                let o: [i8; 3] = [0, 1, 2].map(|_| rng.random_range(-15..=15));
+                let x = sp[idx[i]];
+                let t = [
+                    o[0] as f64 * len[0] + o[2] as f64 * shear[0],
+                    o[1] as f64 * len[1] + o[2] as f64 * shear[1],
+                    o[2] as f64 * len[2],
+                ];
+                base.push([0, 1, 2].map(|k| x[k] + c[k] - t[k]));
+                *q = (i as u32, o);
+            }
+            // A plane through four of them: the fourth replaced by an affine combination.
+            let mut f = Frame {
+                base: base.clone().into(),
+                len,
+                shear,
+            };
+            assert_eq!(f.insphere_exact(p, None), 0);
+            check5(&f, p, &mut seen);
+            let planar = {
+                let (a, b, c3) = (f.coord(p[0]), f.coord(p[1]), f.coord(p[2]));
+                let t = f.translation(p[3].1.map(i32::from));
+                [0, 1, 2].map(|k| a[k] + 2.0 * (b[k] - a[k]) - 3.0 * (c3[k] - a[k]) - t[k])
+            };
+            f.base.to_mut()[3] = planar;
+            assert_eq!(f.orient3d_exact([p[0], p[1], p[2], p[3]]), 0);
+            check5(&f, p, &mut seen);
+            // A few ulps off.
+            f.base = base.into();
+            let (i, k, by) = (
+                rng.random_range(0..5),
+                rng.random_range(0..3),
+                rng.random_range(1..=4) * if rng.random_bool(0.5) { 1 } else { -1 },
+            );
+            let x = f.base[i][k];
+            f.base.to_mut()[i][k] = ulps(x, by);
+            check5(&f, p, &mut seen);
+        }
+    }
+    assert!(seen[0] >= 800 && seen[1] == seen[0], "{seen:?}");
+
+    // (3), (4): general doubles, non-representable periods and shear, large offsets.
+    let len = [10.1, 9.7, 7.3];
+    let shear = [3.3, -1.7];
+    let n = 60;
+    let base: Vec<Vec3> = (0..n)
+        .map(|_| [0, 1, 2].map(|k| rng.random_range(0.0..len[k])))
+        .collect();
+    let mut f = Frame {
+        base: base.into(),
+        len,
+        shear,
+    };
+    let before = seen;
+    for it in 0..20000 {
+        let o = |rng: &mut ChaCha8Rng| -> [i8; 3] { [0, 1, 2].map(|_| rng.random_range(-15..=15)) };
+        let mut p: [Image; 5] = [0; 5].map(|_| (rng.random_range(0..n as u32 - 1), o(&mut rng)));
+        if it % 4 != 0 {
+            // The last point placed on the rounded circumsphere (or, one time in two, the plane of
+            // the first three), as the image of node n - 1 with a random offset.
+            let c = p.map(|q| f.coord(q));
+            let d = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+            let target = if it % 2 == 0 {
+                let (u, v) = (d(c[1], c[0]), d(c[2], c[0]));
+                let (s, t) = (rng.random_range(-1.0..2.0), rng.random_range(-1.0..2.0));
+                [0, 1, 2].map(|k| c[0][k] + s * u[k] + t * v[k])
+            } else {
+                // Circumcentre x of c0..c3: 2 (ci - c0) . x = |ci|^2 - |c0|^2, by Cramer's rule.
+                let r = [1, 2, 3].map(|i| d(c[i], c[0]).map(|x| 2.0 * x));
+                let n2 = |a: [f64; 3]| a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
+                let rhs = [1, 2, 3].map(|i| n2(c[i]) - n2(c[0]));
+                let det3 = |a: [f64; 3], b: [f64; 3], c: [f64; 3]| {
+                    a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
+                        + a[2] * (b[0] * c[1] - b[1] * c[0])
+                };
+                let col = |k: usize| [r[0][k], r[1][k], r[2][k]];
+                let dt = det3(col(0), col(1), col(2));
+                let x = [
+                    det3(rhs, col(1), col(2)) / dt,
+                    det3(col(0), rhs, col(2)) / dt,
+                    det3(col(0), col(1), rhs) / dt,
+                ];
+                let rad = n2(d(c[0], x)).sqrt();
+                let w = [0, 1, 2].map(|_| rng.random_range(-1.0..1.0));
+                let wn = n2(w).sqrt();
+                [0, 1, 2].map(|k| x[k] + rad * w[k] / wn)
+            };
+            // Moved off by a random amount from 1e-3 to 1e-15 of the box: certified, or refused,
+            // near the filters' limits.
+            let off = 10f64.powf(-rng.random_range(3.0..15.0));
+            let target = target.map(|x| x + off * rng.random_range(-10.0..10.0));
+            if !target.iter().all(|x| x.is_finite() && x.abs() < 1e3) {
+                continue;
+            }
+            let oe = o(&mut rng);
+            let t = f.translation(oe.map(i32::from));
+            f.base.to_mut()[n - 1] = [0, 1, 2].map(|k| target[k] - t[k]);
+            let last = if it % 2 == 0 { 3 } else { 4 };
+            p[last] = (n as u32 - 1, oe);
+        }
+        check5(&f, p, &mut seen);
+    }
+    // (5) A rectangle of images, exactly concyclic and coplanar (insphere 0 with any fifth point,
+    // orient3d 0): nodes A and B with B - A = (ly, -lx, h) / 64 (exact: A on a 2^-30 grid, the periods
+    // short dyadics), at offsets t and t + (1, 1, 0); the fifth point a general double at any offset,
+    // so that every difference rounds and the rounded corners are no longer a rectangle. Then B
+    // moved a few ulps (the exact value tiny, of the order of the differences' rounding).
+    let (zeros, certified_before, certified4_before) = (seen[0], seen[2], seen[4]);
+    let skipped = 20000 - (seen[3] - before[3]);
+    let len = [10.125, 9.75, 7.3];
+    let mut g = Frame {
+        base: f.base.clone(),
+        len,
+        shear: [0.0, -1.7],
+    };
+    for it in 0..20000 {
+        let grid = |x: f64| (x * 2f64.powi(30)).round() / 2f64.powi(30);
+        let a = [0, 1, 2].map(|k| grid(rng.random_range(0.0..len[k])));
+        let h = grid(rng.random_range(-1.0..1.0));
+        let mut b = [a[0] + len[1] / 64.0, a[1] - len[0] / 64.0, a[2] + h];
+        if it % 2 == 1 {
+            let k = rng.random_range(0..3);
+            b[k] = ulps(b[k], rng.random_range(-3..=3));
+        }
+        let base = g.base.to_mut();
+        base[0] = a;
+        base[1] = b;
+        let t: [i8; 3] = [0, 1, 2].map(|_| rng.random_range(-14..=14));
+        let u = [t[0] + 1, t[1] + 1, t[2]];
+        let o: [i8; 3] = [0, 1, 2].map(|_| rng.random_range(-15..=15));
+        let mut p: [Image; 5] = [
+            (0, t),
+            (1, t),
+            (1, u),
+            (0, u),
+            (rng.random_range(2..n as u32), o),
+        ];
+        if it % 3 == 0 {
+            p.swap(1, 2); // another order of the corners
+        }
+        check5(&g, p, &mut seen);
+        // The far point first: orient3d on three corners and the far point.
+        check5(&g, [p[4], p[0], p[1], p[2], p[3]], &mut seen);
+    }
+    assert!(seen[0] - zeros > 10000, "{seen:?}");
+
+    // Of the near-degenerate quintuples (insphere: two thirds of the placed ones, orient3d: the
+    // plane-placed third), a good share on either side of the filters' limits.
+    let (certified, tested) = (certified_before - before[2], 20000 - skipped);
+    let near = tested - 5000;
+    assert!(
+        certified > 5000 + near / 3 + near / 10 && certified + near / 10 < tested,
+        "{seen:?} {before:?}"
+    );
+    let certified4 = certified4_before - before[4];
+    assert!(
+        certified4 > 5000 + 2 * near / 3 + near / 20 && certified4 + near / 20 < tested,
+        "{seen:?} {before:?}"
+    );
+    eprintln!("semi-static filters: {seen:?} (zeros, zeros refused, certified, tested, orient3d certified)");
+}
+
 /// On the lattice, layers are exactly planar and rows exactly collinear in x, also across the x
 /// boundary: a layer's points and their x images are coplanar, exactly, for every translate.
 #[test]
