@@ -541,10 +541,28 @@ pub fn bending_forces_masked(
         check_len("skip", s.len(), n)?;
     }
     curvature(r, bx, tris, g, area)?;
+    // Monomorphised for each case: without a mask the loop has no test per vertex.
+    let energy = match skip {
+        None => vertex_weights(params, g, area, coef, |_| false)?,
+        Some(s) => vertex_weights(params, g, area, coef, |j| s[j])?,
+    };
+    assemble(r, bx, tris, coef, forces)?;
+    Ok(energy)
+}
+
+/// The weights `coef[j] = [a_j, b_j]` of the bending force (see [`bending_forces`]) of every vertex on the
+/// surface (`A_j > 0`) but the `skipped`, `[0, 0]` elsewhere, and the energy of those vertices.
+fn vertex_weights(
+    params: &BendingParams,
+    g: &[f64],
+    area: &[f64],
+    coef: &mut [[f64; 2]],
+    skipped: impl Fn(usize) -> bool,
+) -> Result<f64, ForceError> {
     let mut energy = 0.0;
-    for j in 0..n {
+    for (j, c) in coef.iter_mut().enumerate() {
         let aj = area[j];
-        if aj > 0.0 && !skip.is_some_and(|s| s[j]) {
+        if aj > 0.0 && !skipped(j) {
             let gj = g[j];
             let (u, du) = params.energy_and_derivative(gj);
             let a = du / aj;
@@ -555,13 +573,12 @@ pub fn bending_forces_masked(
             if !(a.is_finite() && b.is_finite() && u.is_finite()) {
                 return Err(ForceError::NonFiniteCurvature { node: j });
             }
-            coef[j] = [a, b];
+            *c = [a, b];
             energy += u;
         } else {
-            coef[j] = [0.0, 0.0];
+            *c = [0.0, 0.0];
         }
     }
-    assemble(r, bx, tris, coef, forces)?;
     Ok(energy)
 }
 

@@ -234,6 +234,21 @@ impl Model {
         Ok(())
     }
 
+    /// `stroma_fixed_z`: every stromal cell's next z set back to its current one. Out of line: the
+    /// paper's scenes do not take it, and inlined it cost their steps ~1,900 instructions each.
+    #[inline(never)]
+    fn hold_stromal_heights(&self, next: &mut [Vec3]) {
+        for ((r, k), now) in next
+            .iter_mut()
+            .zip(self.tissue.kinds())
+            .zip(self.tissue.positions())
+        {
+            if *k == Kind::Stromal {
+                r[2] = now[2];
+            }
+        }
+    }
+
     /// Pins (the epithelial `pin_height`, the stroma's heights with `stroma_fixed_z`), the finiteness check, wrap into the box: then `next` becomes the positions (the connectivity's
     /// shifts follow the wraps). Returns whether a node wrapped. On error nothing changes.
     pub(crate) fn commit_positions(&mut self, next: &mut [Vec3]) -> Result<bool> {
@@ -246,15 +261,7 @@ impl Model {
         }
         // The parameter `stroma_fixed_z`: stromal cells keep their heights (they move in x and y only).
         if self.tissue.params().stroma_fixed_z != 0.0 {
-            for ((r, k), now) in next
-                .iter_mut()
-                .zip(self.tissue.kinds())
-                .zip(self.tissue.positions())
-            {
-                if *k == Kind::Stromal {
-                    r[2] = now[2];
-                }
-            }
+            self.hold_stromal_heights(next);
         }
         if let Some(i) = next.iter().position(|r| !r.iter().all(|x| x.is_finite())) {
             return Err(Error::Numerical(format!(
