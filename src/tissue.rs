@@ -163,6 +163,25 @@ pub(crate) const MAX_Z: f64 = 1e50;
 /// Checks that a connectivity can be built for `pos` in `bbox` (see [`MAX_BOXES_AWAY`] and
 /// [`MAX_MARGIN_BOXES`]); `arg` names the positions in messages.
 pub(crate) fn check_extent(pos: &[Vec3], bbox: &PeriodicBox, z_gap: f64, arg: &str) -> Result<()> {
+    // One pass without divisions first (twice a step: 2% of the relaxation scene's instructions in three
+    // passes with two divisions a node): `|x| <= 2^20 (1 - 2^-40) lx` implies the test of
+    // `check_boxes_away` (`2^20 lx` is exact and the quotient's rounding moves it by under 2^-52 of
+    // itself), and the z tests are the same comparisons; a node that fails the quick test is judged
+    // by the exact passes below, which also name it.
+    let (qx, qy) = (
+        MAX_BOXES_AWAY * (1.0 - 1.0 / 1_099_511_627_776.0) * bbox.lx,
+        MAX_BOXES_AWAY * (1.0 - 1.0 / 1_099_511_627_776.0) * bbox.ly,
+    );
+    let (mut zmin, mut zmax, mut quick) = (f64::INFINITY, f64::NEG_INFINITY, true);
+    for p in pos {
+        // Without short circuits (one branch-free pass; a NaN fails the quick test).
+        quick &= (p[0].abs() <= qx) & (p[1].abs() <= qy) & (p[2].abs() <= MAX_Z);
+        zmin = if p[2] < zmin { p[2] } else { zmin };
+        zmax = if p[2] > zmax { p[2] } else { zmax };
+    }
+    if quick {
+        return check_depth(pos.len(), bbox, z_gap, zmin, zmax, arg);
+    }
     check_boxes_away(pos, bbox, arg)?;
     if let Some((i, p)) = pos
         .iter()
@@ -179,8 +198,20 @@ pub(crate) fn check_extent(pos: &[Vec3], bbox: &PeriodicBox, z_gap: f64, arg: &s
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
             (a.min(p[2]), b.max(p[2]))
         });
+    check_depth(pos.len(), bbox, z_gap, zmin, zmax, arg)
+}
+
+/// The depth part of [`check_extent`], for `n` nodes spread over `[zmin, zmax]` in z.
+fn check_depth(
+    n: usize,
+    bbox: &PeriodicBox,
+    z_gap: f64,
+    zmin: f64,
+    zmax: f64,
+    arg: &str,
+) -> Result<()> {
     let lz = zmax - zmin + z_gap;
-    let spacing = (bbox.lx * bbox.ly * lz / pos.len().max(1) as f64).cbrt();
+    let spacing = (bbox.lx * bbox.ly * lz / n.max(1) as f64).cbrt();
     let depth = (0.5 * z_gap + spacing) / bbox.lx.min(bbox.ly);
     if depth.is_nan() || depth > MAX_MARGIN_BOXES {
         return Err(Error::Geometry(format!(
@@ -527,6 +558,86 @@ impl Tissue {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// [`check_extent`]'s exact passes alone (what it did before its quick pass).
+    fn check_extent_exact(pos: &[Vec3], bbox: &PeriodicBox, z_gap: f64) -> Result<()> {
+        check_boxes_away(pos, bbox, "p")?;
+        if let Some((i, p)) = pos
+            .iter()
+            .enumerate()
+            .find(|(_, p)| p[2].is_nan() || p[2].abs() > MAX_Z)
+        {
+            return Err(Error::Geometry(format!("node {i} at z = {:?}", p[2])));
+        }
+        let (zmin, zmax) = pos
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+                (a.min(p[2]), b.max(p[2]))
+            });
+        check_depth(pos.len(), bbox, z_gap, zmin, zmax, "p")
+    }
+
+    /// The quick pass changes no answer: on nodes near every bound (x and y a few ulps either side of
+    /// `2^20` box lengths, z near `1e50`, NaN and infinite coordinates, a spread in z that makes the box
+    /// too small) `check_extent` accepts exactly what its exact passes accept, and names the same node
+    /// when it refuses.
+    #[test]
+    fn quick_extent_pass_agrees_with_the_exact_passes() {
+        let bbox = PeriodicBox::new(7.3, 9.1);
+        let edge = |l: f64, k: i64| {
+            let x = MAX_BOXES_AWAY * l;
+            f64::from_bits((x.to_bits() as i64 + k) as u64)
+        };
+        let mut odd = vec![
+            f64::NAN,
+            f64::INFINITY,
+            -f64::INFINITY,
+            1e50,
+            -1e50,
+            1.0000001e50,
+            0.0,
+            -0.0,
+        ];
+        for k in -3..=3 {
+            odd.extend([edge(7.3, k), -edge(7.3, k), edge(9.1, k), -edge(9.1, k)]);
+        }
+        let base: Vec<Vec3> = (0..40)
+            .map(|i| [0.1 * i as f64, 0.2 * i as f64, 0.05 * i as f64])
+            .collect();
+        let mut cases = 0;
+        for (d, &v) in [0usize, 1, 2]
+            .iter()
+            .flat_map(|d| odd.iter().map(move |v| (*d, v)))
+        {
+            for at in [0, 17, 39] {
+                let mut pos = base.clone();
+                pos[at][d] = v;
+                for z_gap in [3.0, 1e30] {
+                    let (a, b) = (
+                        check_extent(&pos, &bbox, z_gap, "p"),
+                        check_extent_exact(&pos, &bbox, z_gap),
+                    );
+                    assert_eq!(
+                        a.is_ok(),
+                        b.is_ok(),
+                        "coordinate {d} of node {at} = {v:e}, gap {z_gap}"
+                    );
+                    if let (Err(a), Err(b)) = (&a, &b) {
+                        let node = |e: &Error| {
+                            e.to_string()
+                                .split_whitespace()
+                                .skip_while(|w| *w != "node")
+                                .nth(1)
+                                .map(str::to_string)
+                        };
+                        assert_eq!(node(a), node(b), "{a} / {b}");
+                    }
+                    cases += 1;
+                }
+            }
+        }
+        assert!(cases > 300);
+    }
 
     fn small() -> Tissue {
         Tissue::new(
