@@ -453,3 +453,40 @@ fn supported_migration_stays_flat_where_the_model_arches() {
         "MODEL.md's deformable tissue: {arched} CD only"
     );
 }
+
+/// A realisation whose step fails leaves the time series it had sampled in `r{k}.partial.csv`, and the
+/// error names that file; a later run that completes removes it (it is not that run's).
+#[test]
+fn a_failed_realisation_keeps_its_samples() {
+    let mut s = scene("relaxation");
+    s.sample_every = 0.001;
+    s.variants[0].params.set("k", 1e5).unwrap();
+    let out = scratch("partial");
+    let cfg = RunConfig {
+        out: out.clone(),
+        realisations: Some(1),
+        seed: None,
+        duration: Some(0.01),
+        frames: false,
+        progress: false,
+        threads: 1,
+        checkpoint_every: None,
+        resume: false,
+    };
+    let err = run_scene(&s, &cfg).unwrap_err().to_string();
+    let partial = out.join("relaxation/r0.partial.csv");
+    assert!(
+        err.contains("r0.partial.csv") && err.contains("would move"),
+        "{err}"
+    );
+    let text = std::fs::read_to_string(&partial).unwrap();
+    let mut lines = text.lines();
+    assert!(lines.next().unwrap().starts_with("t,mean_G,"));
+    assert_eq!(lines.next().unwrap().split(',').next(), Some("0"));
+    assert!(!out.join("relaxation/r0.csv").exists());
+    // The paper's stiffness: the run completes, and the stale partial series is gone.
+    s.variants[0].params.set("k", 20.0).unwrap();
+    run_scene(&s, &cfg).unwrap();
+    assert!(out.join("relaxation/r0.csv").exists() && !partial.exists());
+    let _ = std::fs::remove_dir_all(&out);
+}

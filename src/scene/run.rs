@@ -242,6 +242,25 @@ pub fn run_realisation(
     duration: f64,
     frames_dir: Option<&Path>,
     checkpoint: Option<(&Path, u64, bool)>,
+    progress: impl FnMut(f64),
+) -> Result<Realisation> {
+    run_realisation_keeping(
+        scene, v, index, seed, duration, frames_dir, checkpoint, None, progress,
+    )
+}
+
+/// [`run_realisation`]; when a step fails and `partial` is given, the samples taken until then are
+/// written there (the CSV of the time series, as far as it got) and the error says so.
+#[allow(clippy::too_many_arguments)]
+pub fn run_realisation_keeping(
+    scene: &Scene,
+    v: &Variant,
+    index: u32,
+    seed: u64,
+    duration: f64,
+    frames_dir: Option<&Path>,
+    checkpoint: Option<(&Path, u64, bool)>,
+    partial: Option<&Path>,
     mut progress: impl FnMut(f64),
 ) -> Result<Realisation> {
     let dt = v.params.dt;
@@ -327,12 +346,23 @@ pub fn run_realisation(
     while done < steps_total {
         let k = chunk.min(steps_total - done);
         let t0 = m.tissue().time();
-        m.step(k).map_err(|e| {
-            e.context(&format!(
+        if let Err(e) = m.step(k) {
+            let mut e = e.context(&format!(
                 "variant `{}` realisation {index} (seed {seed}), in the {k} steps from t = {t0} h",
                 v.name
-            ))
-        })?;
+            ));
+            if let Some(path) = partial {
+                let last = samples.last().map_or(0.0, |x| x.t);
+                e = match write_atomic(path, csv(&samples).as_bytes()) {
+                    Ok(()) => e.context(&format!(
+                        "the samples until t = {last} h are in {}",
+                        path.display()
+                    )),
+                    Err(w) => e.context(&format!("the samples so far could not be written: {w}")),
+                };
+            }
+            return Err(e);
+        }
         done += k;
         if let Some(t) = tracker.as_mut() {
             t.observe(m.tissue(), done % every == 0);
@@ -490,7 +520,10 @@ pub fn run_scene(scene: &Scene, cfg: &RunConfig) -> Result<SceneResult> {
                 });
                 let ck = (cfg.checkpoint_every.is_some() || cfg.resume)
                     .then(|| (ckpt.as_path(), ck_steps.unwrap_or(0), cfg.resume));
-                let r = run_realisation(
+                let partial = dir.join(format!("r{k}.partial.csv"));
+                // A partial series left by an earlier run that failed is not this run's.
+                let _ = std::fs::remove_file(&partial);
+                let r = run_realisation_keeping(
                     scene,
                     v,
                     *k,
@@ -498,6 +531,7 @@ pub fn run_scene(scene: &Scene, cfg: &RunConfig) -> Result<SceneResult> {
                     duration,
                     frames.as_deref(),
                     ck,
+                    Some(partial.as_path()),
                     |f| {
                         if let Ok(mut p) = fractions.lock() {
                             p[j] = f;
