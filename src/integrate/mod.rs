@@ -234,8 +234,8 @@ impl Model {
         Ok(())
     }
 
-    /// `stroma_fixed_z`: every stromal cell's next z set back to its current one. Out of line: the
-    /// paper's scenes do not take it, and inlined it cost their steps ~1,900 instructions each.
+    /// `stroma_fixed_z`: every stromal cell's next z set back to its current one (out of line: only
+    /// runs with the option take it).
     #[inline(never)]
     fn hold_stromal_heights(&self, next: &mut [Vec3]) {
         for ((r, k), now) in next
@@ -249,8 +249,9 @@ impl Model {
         }
     }
 
-    /// Pins (the epithelial `pin_height`, the stroma's heights with `stroma_fixed_z`), the finiteness check, wrap into the box: then `next` becomes the positions (the connectivity's
-    /// shifts follow the wraps). Returns whether a node wrapped. On error nothing changes.
+    /// Pins (the epithelial `pin_height`, the stroma's heights with `stroma_fixed_z`), the finiteness
+    /// check, wrap into the box: then `next` becomes the positions (the connectivity's shifts follow
+    /// the wraps). Returns whether a node wrapped. On error nothing changes.
     pub(crate) fn commit_positions(&mut self, next: &mut [Vec3]) -> Result<bool> {
         if let Some(z) = self.options.pin_height {
             for (r, k) in next.iter_mut().zip(self.tissue.kinds()) {
