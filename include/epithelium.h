@@ -198,9 +198,16 @@ typedef struct {
    */
   double stroma_fixed_z;
   /**
+   * A rigid stroma: 0, the default, lets stromal cells move (MODEL.md); 1 keeps every stromal cell
+   * where it is (after each move, and in every stage of the other methods), in x and y as well as in
+   * z (`stroma_fixed_z` holds z only). The forces reported by `epi_tissue_forces` stay the model's.
+   * Not MODEL.md's model: an option that must be named. (Added in the sixth reserved slot.)
+   */
+  double stroma_fixed;
+  /**
    * Reserved for parameters of later ABI-compatible versions; must be zero.
    */
-  double reserved[19];
+  double reserved[18];
 } epi_params;
 
 /**

@@ -86,8 +86,13 @@ pub struct Params {
     /// `epi_tissue_forces` stay the model's. Not MODEL.md's model: an option that must be named. (Added
     /// in the fifth reserved slot.)
     pub stroma_fixed_z: f64,
+    /// A rigid stroma: 0, the default, lets stromal cells move (MODEL.md); 1 keeps every stromal cell
+    /// where it is (after each move, and in every stage of the other methods), in x and y as well as in
+    /// z (`stroma_fixed_z` holds z only). The forces reported by `epi_tissue_forces` stay the model's.
+    /// Not MODEL.md's model: an option that must be named. (Added in the sixth reserved slot.)
+    pub stroma_fixed: f64,
     /// Reserved for parameters of later ABI-compatible versions; must be zero.
-    pub reserved: [f64; 19],
+    pub reserved: [f64; 18],
 }
 
 /// The paper's and MODEL.md's values.
@@ -118,7 +123,8 @@ pub const DEFAULT_PARAMS: Params = Params {
     bending_supplement: 0.0,
     bending_closed_stars: 0.0,
     stroma_fixed_z: 0.0,
-    reserved: [0.0; 19],
+    stroma_fixed: 0.0,
+    reserved: [0.0; 18],
 };
 
 impl Default for Params {
@@ -180,6 +186,7 @@ const FIELDS: &[Field] = fields![
     bending_supplement: Switch,
     bending_closed_stars: Switch,
     stroma_fixed_z: Switch,
+    stroma_fixed: Switch,
 ];
 
 impl Params {

@@ -714,16 +714,19 @@ fn bending_closed_stars_leaves_out_the_rims_of_holes() {
     assert!(changed > 0, "the surface never changed");
 }
 
-/// The option `stroma_fixed_z`: stromal cells keep their heights to the bit (with the z anchor on, which
-/// moves every other node, and with Heun's method, whose stages see the constraint too) while they move
-/// in x and y and the epithelium moves in z; off, the stroma moves in z. A value other than 0 or 1 is
-/// refused.
+/// The options `stroma_fixed_z` and `stroma_fixed`: with the first, stromal cells keep their heights to
+/// the bit (with the z anchor on, which moves every other node, and with Heun's method, whose stages see
+/// the constraint too) while they move in x and y; with the second they do not move at all; the
+/// epithelium moves in z either way; off, the stroma moves in z. A value other than 0 or 1 is refused.
 #[test]
 fn stroma_fixed_z_keeps_stromal_heights() {
     use epithelium::integrate::Method;
     use epithelium::model::StepOptions;
     let mut on = Params::default();
     assert!(on.set("stroma_fixed_z", 2.0).is_err());
+    assert!(on.set("stroma_fixed", 0.5).is_err());
+    let mut rigid = on;
+    rigid.set("stroma_fixed", 1.0).unwrap();
     on.set("stroma_fixed_z", 1.0).unwrap();
     let s = LatticeSize {
         nx: 8,
@@ -731,7 +734,8 @@ fn stroma_fixed_z_keeps_stromal_heights() {
         nz: 3,
         ng: 1,
     };
-    for (p, fixed) in [(on, true), (Params::default(), false)] {
+    for (p, fixed) in [(on, true), (Params::default(), false), (rigid, true)] {
+        let whole = p.stroma_fixed == 1.0;
         for method in [Method::Euler, Method::Heun] {
             let mut m = Model::new(new_lattice(s, [0.1; 3], p, 5).unwrap()).unwrap();
             m.set_options(StepOptions {
@@ -749,7 +753,15 @@ fn stroma_fixed_z_keeps_stromal_heights() {
                     .map(|i| (now[i][d] - start[i][d]).abs())
                     .fold(0.0, f64::max)
             };
-            assert!(moved(Kind::Stromal, 0) > 1e-4 && moved(Kind::Stromal, 1) > 1e-4);
+            if whole {
+                assert_eq!(
+                    moved(Kind::Stromal, 0) + moved(Kind::Stromal, 1),
+                    0.0,
+                    "{method:?}"
+                );
+            } else {
+                assert!(moved(Kind::Stromal, 0) > 1e-4 && moved(Kind::Stromal, 1) > 1e-4);
+            }
             assert!(moved(Kind::Epithelial, 2) > 1e-4);
             if fixed {
                 assert_eq!(moved(Kind::Stromal, 2), 0.0, "{method:?}");

@@ -411,9 +411,9 @@ fn epithelial_profile_range(m: &epithelium::Model) -> f64 {
 }
 
 /// `scenes/migration_supported.toml` (the deformable migration with the options `bending_closed_stars`
-/// and `stroma_fixed_z`; README, "The paper's three experiments"), shortened to its first 10 h: its
-/// epithelium stays flat across x (the bin means of z within 0.2 CD; 0.06 in the full run's first 10
-/// h) and its stroma at its heights, where MODEL.md's deformable tissue (`scenes/migration.toml`) has
+/// and `stroma_fixed`; README, "The paper's three experiments"), shortened to its first 10 h: its
+/// epithelium stays flat across x (the bin means of z within 0.2 CD) and its stroma where it was,
+/// where MODEL.md's deformable tissue (`scenes/migration.toml`) has
 /// already arched over the proliferative region (0.63 CD; 0.4 asserted). The full 480 h run, its
 /// migration times against the fixed variant's and its z distributions are in the README, by
 /// `epithelium run scenes/migration_supported.toml`.
@@ -422,18 +422,18 @@ fn supported_migration_stays_flat_where_the_model_arches() {
     use epithelium::scene::run::build_model;
     let s = scene("migration_supported");
     let v = s.variant("supported").unwrap();
-    assert!(v.params.bending_closed_stars == 1.0 && v.params.stroma_fixed_z == 1.0 && !v.pin);
+    assert!(v.params.bending_closed_stars == 1.0 && v.params.stroma_fixed == 1.0 && !v.pin);
     let f = s.variant("fixed").unwrap();
     assert!(f.pin && f.params == scene("migration").variant("fixed").unwrap().params);
     let mut m = build_model(&s, v, s.seed).unwrap();
-    let stromal_z = |m: &epithelium::Model| -> std::collections::BTreeMap<u64, u64> {
+    let stroma = |m: &epithelium::Model| -> std::collections::BTreeMap<u64, [u64; 3]> {
         let t = m.tissue();
         (0..t.len())
             .filter(|&i| t.kinds()[i] == epithelium::Kind::Stromal)
-            .map(|i| (t.ids()[i], t.positions()[i][2].to_bits()))
+            .map(|i| (t.ids()[i], t.positions()[i].map(f64::to_bits)))
             .collect()
     };
-    let z0 = stromal_z(&m);
+    let s0 = stroma(&m);
     m.step(10_000).unwrap();
     let range = epithelial_profile_range(&m);
     assert!(
@@ -442,7 +442,7 @@ fn supported_migration_stays_flat_where_the_model_arches() {
     );
     let e = m.events();
     assert!(e.divisions > 10 && e.apoptosis_onsets > 10, "{e:?}");
-    assert_eq!(stromal_z(&m), z0, "the stroma keeps its heights");
+    assert_eq!(stroma(&m), s0, "the stroma does not move");
     let model = scene("migration");
     let d = model.variant("deformable").unwrap();
     let mut m = build_model(&model, d, model.seed).unwrap();

@@ -229,15 +229,19 @@ impl Model {
         let kinds = self.tissue.kinds();
         let anchor = z_anchor_force(self.options.z_anchor, f, kinds);
         let pinned = self.options.pin_height.is_some();
-        let stroma_fixed = self.tissue.params().stroma_fixed_z != 0.0;
+        let stroma_fixed_z = self.tissue.params().stroma_fixed_z != 0.0;
+        let stroma_fixed = self.tissue.params().stroma_fixed != 0.0;
         out.clear();
         out.extend(f.iter().zip(kinds).map(|(v, k)| {
-            let vz = if (pinned && *k == Kind::Epithelial) || (stroma_fixed && *k == Kind::Stromal)
-            {
-                0.0
-            } else {
-                (v[2] - anchor) / nu
-            };
+            if stroma_fixed && *k == Kind::Stromal {
+                return [0.0; 3];
+            }
+            let vz =
+                if (pinned && *k == Kind::Epithelial) || (stroma_fixed_z && *k == Kind::Stromal) {
+                    0.0
+                } else {
+                    (v[2] - anchor) / nu
+                };
             [v[0] / nu, v[1] / nu, vz]
         }));
         Ok(())
@@ -421,7 +425,8 @@ impl Model {
                 && kept
                 && !wrapped
                 && self.options.pin_height.is_none()
-                && self.tissue.params().stroma_fixed_z == 0.0;
+                && self.tissue.params().stroma_fixed_z == 0.0
+                && self.tissue.params().stroma_fixed == 0.0;
             if fsal {
                 let [k1, _, _, k4] = &mut w.k;
                 std::mem::swap(k1, k4);

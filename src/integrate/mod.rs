@@ -234,22 +234,26 @@ impl Model {
         Ok(())
     }
 
-    /// `stroma_fixed_z`: every stromal cell's next z set back to its current one (out of line: only
-    /// runs with the option take it).
+    /// `stroma_fixed_z`: every stromal cell's next z set back to its current one; `stroma_fixed`: its
+    /// whole position (out of line: only runs with an option take it).
     #[inline(never)]
-    fn hold_stromal_heights(&self, next: &mut [Vec3]) {
+    fn hold_stroma(&self, next: &mut [Vec3], whole: bool) {
         for ((r, k), now) in next
             .iter_mut()
             .zip(self.tissue.kinds())
             .zip(self.tissue.positions())
         {
             if *k == Kind::Stromal {
-                r[2] = now[2];
+                if whole {
+                    *r = *now;
+                } else {
+                    r[2] = now[2];
+                }
             }
         }
     }
 
-    /// Pins (the epithelial `pin_height`, the stroma's heights with `stroma_fixed_z`), the finiteness
+    /// Pins (the epithelial `pin_height`, the stroma with `stroma_fixed_z`, `stroma_fixed`), the finiteness
     /// check, wrap into the box: then `next` becomes the positions (the connectivity's shifts follow
     /// the wraps). Returns whether a node wrapped. On error nothing changes.
     pub(crate) fn commit_positions(&mut self, next: &mut [Vec3]) -> Result<bool> {
@@ -260,9 +264,11 @@ impl Model {
                 }
             }
         }
-        // The parameter `stroma_fixed_z`: stromal cells keep their heights (they move in x and y only).
-        if self.tissue.params().stroma_fixed_z != 0.0 {
-            self.hold_stromal_heights(next);
+        // The parameters `stroma_fixed_z` (stromal cells keep their heights) and `stroma_fixed` (they
+        // stay where they are).
+        let p = self.tissue.params();
+        if p.stroma_fixed_z != 0.0 || p.stroma_fixed != 0.0 {
+            self.hold_stroma(next, p.stroma_fixed != 0.0);
         }
         if let Some(i) = next.iter().position(|r| !r.iter().all(|x| x.is_finite())) {
             return Err(Error::Numerical(format!(

@@ -96,7 +96,7 @@ class LibraryError(ImportError):
 
 
 class _Params(Structure):
-    """``epi_params`` of ABI version 1 (25 named doubles and 19 reserved ones)."""
+    """``epi_params`` of ABI version 1 (26 named doubles and 18 reserved ones)."""
 
     _fields_ = [
         (name, c_double)
@@ -126,8 +126,9 @@ class _Params(Structure):
             "bending_supplement",
             "bending_closed_stars",
             "stroma_fixed_z",
+            "stroma_fixed",
         )
-    ] + [("reserved", c_double * 19)]
+    ] + [("reserved", c_double * 18)]
 
 
 class _Events(Structure):

@@ -124,7 +124,7 @@ def test_params_is_dict_like():
     p = epi.Params()
     names = epi.param_names()
     assert list(p) == names == p.keys()
-    assert len(p) == len(names) == 25
+    assert len(p) == len(names) == 26
     for n in ("k", "p_same", "p_diff", "nu", "cutoff", "k_ghost", "alpha", "beta", "dt", "division_separation"):
         assert n in p
     assert "bogus" not in p and 3 not in p
