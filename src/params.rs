@@ -189,7 +189,29 @@ const FIELDS: &[Field] = fields![
     stroma_fixed: Switch,
 ];
 
+/// How the stroma is held, from the switches `stroma_fixed_z` and `stroma_fixed` (the second wins).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum StromaHold {
+    /// Stromal cells move in 3D (MODEL.md).
+    Free,
+    /// They keep their heights (`stroma_fixed_z`).
+    Heights,
+    /// They do not move (`stroma_fixed`).
+    Whole,
+}
+
 impl Params {
+    /// How the stroma is held ([`StromaHold`]).
+    pub(crate) fn stroma_hold(&self) -> StromaHold {
+        if self.stroma_fixed != 0.0 {
+            StromaHold::Whole
+        } else if self.stroma_fixed_z != 0.0 {
+            StromaHold::Heights
+        } else {
+            StromaHold::Free
+        }
+    }
+
     /// The names accepted by [`Params::set`] and [`Params::get`], in struct order.
     pub fn names() -> impl Iterator<Item = &'static str> {
         FIELDS.iter().map(|f| f.0)

@@ -22,6 +22,7 @@ use crate::delaunay::UpdateOutcome;
 use crate::error::{Error, Result};
 use crate::geometry::Vec3;
 use crate::model::Model;
+use crate::params::StromaHold;
 use crate::tissue::Kind;
 
 /// The time-stepping method of a tissue. Forward Euler is the default (the paper's method).
@@ -229,19 +230,19 @@ impl Model {
         let kinds = self.tissue.kinds();
         let anchor = z_anchor_force(self.options.z_anchor, f, kinds);
         let pinned = self.options.pin_height.is_some();
-        let stroma_fixed_z = self.tissue.params().stroma_fixed_z != 0.0;
-        let stroma_fixed = self.tissue.params().stroma_fixed != 0.0;
+        let hold = self.tissue.params().stroma_hold();
         out.clear();
         out.extend(f.iter().zip(kinds).map(|(v, k)| {
-            if stroma_fixed && *k == Kind::Stromal {
+            if hold == StromaHold::Whole && *k == Kind::Stromal {
                 return [0.0; 3];
             }
-            let vz =
-                if (pinned && *k == Kind::Epithelial) || (stroma_fixed_z && *k == Kind::Stromal) {
-                    0.0
-                } else {
-                    (v[2] - anchor) / nu
-                };
+            let vz = if (pinned && *k == Kind::Epithelial)
+                || (hold == StromaHold::Heights && *k == Kind::Stromal)
+            {
+                0.0
+            } else {
+                (v[2] - anchor) / nu
+            };
             [v[0] / nu, v[1] / nu, vz]
         }));
         Ok(())
@@ -425,8 +426,7 @@ impl Model {
                 && kept
                 && !wrapped
                 && self.options.pin_height.is_none()
-                && self.tissue.params().stroma_fixed_z == 0.0
-                && self.tissue.params().stroma_fixed == 0.0;
+                && self.tissue.params().stroma_hold() == StromaHold::Free;
             if fsal {
                 let [k1, _, _, k4] = &mut w.k;
                 std::mem::swap(k1, k4);

@@ -19,6 +19,7 @@ use crate::geometry::Vec3;
 use crate::lifecycle::{daughter_positions, division_plane, region, Proliferation, Region};
 use crate::mechanics::surface_areas;
 use crate::model::Model;
+use crate::params::StromaHold;
 use crate::tissue::{draw_cycle, CellState, Daughter, Kind};
 
 /// Counts of events since creation (`epi_events` in the C ABI).
@@ -266,9 +267,9 @@ impl Model {
         }
         // The parameters `stroma_fixed_z` (stromal cells keep their heights) and `stroma_fixed` (they
         // stay where they are).
-        let p = self.tissue.params();
-        if p.stroma_fixed_z != 0.0 || p.stroma_fixed != 0.0 {
-            self.hold_stroma(next, p.stroma_fixed != 0.0);
+        match self.tissue.params().stroma_hold() {
+            StromaHold::Free => {}
+            hold => self.hold_stroma(next, hold == StromaHold::Whole),
         }
         if let Some(i) = next.iter().position(|r| !r.iter().all(|x| x.is_finite())) {
             return Err(Error::Numerical(format!(
